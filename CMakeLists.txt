@@ -1,0 +1,65 @@
+cmake_minimum_required(VERSION 3.20)
+project(keystoned VERSION 0.1.0 LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+set_property(CACHE CMAKE_BUILD_TYPE PROPERTY STRINGS Debug Release RelWithDebInfo Asan)
+
+# Asan: address + undefined behaviour sanitizers, for the test suite.
+set(CMAKE_CXX_FLAGS_ASAN "-O1 -g -fno-omit-frame-pointer -fsanitize=address,undefined -fno-sanitize-recover=undefined"
+    CACHE STRING "Flags for the Asan build type")
+set(CMAKE_EXE_LINKER_FLAGS_ASAN "-fsanitize=address,undefined" CACHE STRING "")
+set(CMAKE_SHARED_LINKER_FLAGS_ASAN "-fsanitize=address,undefined" CACHE STRING "")
+
+option(KEYSTONE_BUILD_TESTS "Build the test suite" ON)
+option(KEYSTONE_BUILD_BENCH "Build the Google Benchmark suite" ON)
+option(KEYSTONE_GL "EGL/GLES renderer" ON)
+option(KEYSTONE_KMS "DRM/KMS display (libdrm, GBM)" ON)
+option(KEYSTONE_V4L2 "V4L2 camera frame source" ON)
+option(KEYSTONE_LIBCAMERA "libcamera frame source" ON)
+option(KEYSTONE_WERROR "Treat warnings as errors" OFF)
+
+# Every program lands in <build dir>/bin (CONVENTIONS.md).
+set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
+set(CMAKE_ARCHIVE_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/lib)
+set(CMAKE_LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/lib)
+
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs calib3d videoio)
+find_package(PkgConfig REQUIRED)
+find_package(nlohmann_json 3 REQUIRED)
+find_package(Threads REQUIRED)
+
+# Shared compile settings for the project's own targets.
+add_library(keystone_options INTERFACE)
+target_compile_options(keystone_options INTERFACE -Wall -Wextra -Wpedantic -Wshadow
+  -Wnon-virtual-dtor -Wcast-align -Woverloaded-virtual -Wformat=2)
+if(KEYSTONE_WERROR)
+  target_compile_options(keystone_options INTERFACE -Werror)
+endif()
+target_include_directories(keystone_options INTERFACE ${PROJECT_SOURCE_DIR})
+
+if(KEYSTONE_BUILD_TESTS)
+  enable_testing()
+  find_package(GTest REQUIRED)
+  include(GoogleTest)
+endif()
+
+add_subdirectory(vision)
+add_subdirectory(sim)
+add_subdirectory(drivers)
+add_subdirectory(gl)
+add_subdirectory(daemon)
+add_subdirectory(tools)
+if(KEYSTONE_BUILD_TESTS)
+  add_subdirectory(tests)
+endif()
+if(KEYSTONE_BUILD_BENCH)
+  add_subdirectory(bench)
+endif()

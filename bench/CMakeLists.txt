@@ -1,0 +1,7 @@
+# Google Benchmark suite: `make bench`.
+find_package(benchmark REQUIRED)
+file(GLOB KEYSTONE_BENCH_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
+if(KEYSTONE_BENCH_SOURCES)
+  add_executable(keystone-bench ${KEYSTONE_BENCH_SOURCES})
+  target_link_libraries(keystone-bench PRIVATE keystone_sim keystone_vision benchmark::benchmark benchmark::benchmark_main)
+endif()

@@ -1,0 +1,55 @@
+// Named simulated sessions: a rig, a hand-held trajectory, content, and the
+// ground truth per frame; and the writer of replay scene directories
+// (CONVENTIONS.md).
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "sim/rig.hpp"
+
+namespace keystone::sim {
+
+struct ScenarioOptions {
+    int cameraWidth = 640;
+    int cameraHeight = 480;
+    int frames = 60;            // 0: the scenario's own length
+    double noiseSigma = 2.0;    // grey levels
+    uint64_t seed = 1;
+};
+
+struct Scenario {
+    std::string name;
+    Rig rig;
+    std::vector<Pose> wallPoses;  // one per frame
+    double frameRate = 30.0;
+    int greenFramePx = 12;
+    cv::Mat content;              // BGR8, content_width x content_height
+    uint64_t seed = 1;
+
+    int frameCount() const { return static_cast<int>(wallPoses.size()); }
+    // Camera frame i, open loop: the projector shows the content unwarped
+    // inside the green frame.
+    cv::Mat renderFrame(int i) const;
+    // Camera frame i for a given projector image (closed loop).
+    cv::Mat renderFrame(int i, const cv::Mat& projectorImage) const;
+    vision::Plane truthPlane(int i) const { return rig.truthPlane(wallPoses[static_cast<size_t>(i)]); }
+};
+
+// Scenario names: "still" (fixed tilted wall), "sweep" (slow pan and tilt),
+// "distance" (moving towards and away from the wall), "tremor" (hand-held
+// 8-12 Hz tremor on a slow drift), "pan" (fast pans), "handheld" (all of the
+// above), "cylinder" and "heightfield" (non-planar walls, slow sweep).
+// Throws std::invalid_argument for an unknown name.
+Scenario makeScenario(const std::string& name, const ScenarioOptions& options);
+std::vector<std::string> scenarioNames();
+
+// Writes DIR/calibration.yml, DIR/scene.yml, DIR/frames/NNNNNN.png and
+// DIR/truth.jsonl (one JSON object per frame: "frame", "plane" {"n","d"}
+// when planar, "H_cam_proj" (9 numbers) when planar, "proj_corners_cam":
+// the projector image's outer corners (-0.5,-0.5), (W-0.5,-0.5),
+// (W-0.5,H-0.5), (-0.5,H-0.5) in distorted camera pixels by ray casting).
+// Throws std::runtime_error naming the path on a write failure.
+void writeScene(const Scenario& scenario, const std::string& dir);
+
+}  // namespace keystone::sim

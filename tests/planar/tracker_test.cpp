@@ -1,0 +1,146 @@
+// The planar pipeline on the simulated rig, against its ground truth: the
+// gates of the planar issue on short sequences (the full figures are in the
+// benchmarks and the README).
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <numeric>
+#include <string>
+#include <tuple>
+#include <vector>
+
+#include "sim/evaluation.hpp"
+#include "sim/scenario.hpp"
+#include "vision/planar/tracker.hpp"
+
+namespace kv = keystone::vision;
+namespace ks = keystone::sim;
+
+namespace {
+
+struct RunFigures {
+    int frames = 0;
+    int judged = 0;         // frames after the first 15
+    int tracked = 0;        // of the judged
+    std::vector<double> cornerErrors;
+    std::vector<double> angleErrors;
+    double worstAspect = 0;
+    bool alwaysInside = true;
+    double worstArea = 1e9;
+    std::vector<kv::Plane> planes;  // per frame (empty plane when not tracking)
+};
+
+RunFigures run(const ks::Scenario& scene, kv::FilterScalar scalar) {
+    kv::TrackerConfig cfg;
+    cfg.greenFramePx = scene.greenFramePx;
+    cfg.contentWidth = scene.content.cols;
+    cfg.contentHeight = scene.content.rows;
+    cfg.scalar = scalar;
+    kv::PlanarTracker tracker(scene.rig.pair(), cfg);
+    RunFigures f;
+    f.frames = scene.frameCount();
+    for (int i = 0; i < scene.frameCount(); ++i) {
+        const auto result = tracker.process(scene.renderFrame(i), i / scene.frameRate);
+        const kv::Plane truth = scene.truthPlane(i);
+        f.planes.push_back(result.plane.value_or(kv::Plane{Eigen::Vector3d::Zero(), 0}));
+        if (i < 15) continue;
+        ++f.judged;
+        if (result.state != kv::TrackState::Tracking || !result.plane || !result.correction) continue;
+        ++f.tracked;
+        f.cornerErrors.push_back(ks::cornerErrorPx(scene.rig.pair(), *result.plane, truth));
+        const auto q = ks::rectangleQuality(scene.rig.pair(), truth, result.correction->prewarp, cfg.contentWidth,
+                                            cfg.contentHeight, cfg.greenFramePx);
+        EXPECT_TRUE(q.valid) << "frame " << i;
+        f.angleErrors.push_back(q.maxAngleErrorDeg);
+        f.worstAspect = std::max(f.worstAspect, q.aspectError);
+        f.alwaysInside = f.alwaysInside && q.insideProjector;
+        f.worstArea = std::min(f.worstArea, q.areaRatio);
+    }
+    return f;
+}
+
+double mean(const std::vector<double>& v) {
+    return v.empty() ? 1e9 : std::accumulate(v.begin(), v.end(), 0.0) / static_cast<double>(v.size());
+}
+
+double percentile(std::vector<double> v, double p) {
+    if (v.empty()) return 1e9;
+    std::sort(v.begin(), v.end());
+    return v[static_cast<size_t>(std::min<double>(static_cast<double>(v.size() - 1), p * static_cast<double>(v.size())))];
+}
+
+}  // namespace
+
+// (scenario, camera width, camera height, noise sigma)
+class PlanarTracking : public ::testing::TestWithParam<std::tuple<std::string, int, int, double>> {};
+
+TEST_P(PlanarTracking, MeetsTheGates) {
+    const auto& [name, width, height, noise] = GetParam();
+    ks::ScenarioOptions options;
+    options.cameraWidth = width;
+    options.cameraHeight = height;
+    options.frames = 45;
+    options.noiseSigma = noise;
+    options.seed = 11;
+    const ks::Scenario scene = ks::makeScenario(name, options);
+    const RunFigures f = run(scene, kv::FilterScalar::Float);
+
+    EXPECT_GE(f.tracked, static_cast<int>(0.98 * f.judged)) << "tracked " << f.tracked << " of " << f.judged;
+    const double cornerGate = width >= 640 ? 0.5 : 1.0;
+    EXPECT_LT(mean(f.cornerErrors), cornerGate);
+    EXPECT_LT(percentile(f.angleErrors, 0.5), 1.0);
+    EXPECT_LT(percentile(f.angleErrors, 0.95), 3.0);
+    EXPECT_LT(f.worstAspect, 0.01);
+    EXPECT_TRUE(f.alwaysInside);
+    EXPECT_GE(f.worstArea, 0.9);
+    std::printf("[ figures  ] %s %dx%d noise %.0f: tracked %d/%d, corner error mean %.3f px, angle median %.2f p95 %.2f deg\n",
+                name.c_str(), width, height, noise, f.tracked, f.judged, mean(f.cornerErrors),
+                percentile(f.angleErrors, 0.5), percentile(f.angleErrors, 0.95));
+}
+
+INSTANTIATE_TEST_SUITE_P(Scenes, PlanarTracking,
+                         ::testing::Values(std::make_tuple("still", 640, 480, 2.0),
+                                           std::make_tuple("sweep", 640, 480, 2.0),
+                                           std::make_tuple("tremor", 640, 480, 5.0),
+                                           std::make_tuple("handheld", 640, 480, 2.0),
+                                           std::make_tuple("distance", 320, 240, 2.0),
+                                           std::make_tuple("handheld", 320, 240, 5.0)));
+
+TEST(PlanarTracking, FixedPointAgreesWithFloat) {
+    ks::ScenarioOptions options;
+    options.frames = 30;
+    options.seed = 5;
+    const ks::Scenario scene = ks::makeScenario("handheld", options);
+    const RunFigures a = run(scene, kv::FilterScalar::Float);
+    const RunFigures b = run(scene, kv::FilterScalar::Fixed);
+    ASSERT_EQ(a.planes.size(), b.planes.size());
+    // Stated tolerance: the two builds' planes put the projector corners
+    // within 0.1 camera px of each other on every tracked frame.
+    int compared = 0;
+    for (size_t i = 15; i < a.planes.size(); ++i) {
+        if (a.planes[i].d <= 0 || b.planes[i].d <= 0) continue;
+        ++compared;
+        EXPECT_LT(ks::cornerErrorPx(scene.rig.pair(), a.planes[i], b.planes[i]), 0.1) << "frame " << i;
+    }
+    EXPECT_GE(compared, 14);
+}
+
+TEST(PlanarTracking, RecoversAfterLosingTheFrame) {
+    ks::ScenarioOptions options;
+    options.frames = 40;
+    const ks::Scenario scene = ks::makeScenario("still", options);
+    kv::TrackerConfig cfg;
+    cfg.greenFramePx = scene.greenFramePx;
+    cfg.contentWidth = scene.content.cols;
+    cfg.contentHeight = scene.content.rows;
+    kv::PlanarTracker tracker(scene.rig.pair(), cfg);
+    const cv::Mat blank(scene.rig.pair().camera.height, scene.rig.pair().camera.width, CV_8UC3, cv::Scalar(60, 60, 60));
+    int i = 0;
+    for (; i < 10; ++i) tracker.process(scene.renderFrame(i), i / 30.0);
+    EXPECT_EQ(tracker.state(), kv::TrackState::Tracking);
+    // The projector is covered: no frame in sight. Lock must be declared lost.
+    for (int k = 0; k < 5; ++k, ++i) tracker.process(blank, i / 30.0);
+    EXPECT_EQ(tracker.state(), kv::TrackState::Searching);
+    for (int k = 0; k < 5; ++k, ++i) tracker.process(scene.renderFrame(i), i / 30.0);
+    EXPECT_EQ(tracker.state(), kv::TrackState::Tracking);
+}

@@ -1,0 +1,10 @@
+// The subcommands of keystone-tool; each takes argv from its own name on and
+// returns the exit status. Errors are thrown as std::exception with a message.
+#pragma once
+
+namespace keystone::tool {
+
+int runSim(int argc, char** argv);
+int runDemo(int argc, char** argv);
+
+}  // namespace keystone::tool

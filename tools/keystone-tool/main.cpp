@@ -1,0 +1,46 @@
+// keystone-tool: offline utilities (CONVENTIONS.md, "Binaries").
+#include <cstdio>
+#include <cstring>
+#include <exception>
+#include <string>
+
+#include "tools/keystone-tool/commands.hpp"
+
+namespace {
+
+struct Command {
+    const char* name;
+    int (*run)(int argc, char** argv);
+    const char* help;
+};
+
+const Command kCommands[] = {
+    {"sim", keystone::tool::runSim, "sim --scenario NAME --out DIR [--size WxH] [--frames N] [--noise S] [--seed N]"},
+    {"demo", keystone::tool::runDemo, "demo [--out DIR] [--scenario NAME] [--frames N]: closed loop on the simulated rig"},
+};
+
+void usage(FILE* out) {
+    std::fprintf(out, "usage: keystone-tool COMMAND [ARGS]\ncommands:\n");
+    for (const auto& c : kCommands) std::fprintf(out, "  %s\n", c.help);
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+    if (argc < 2 || !std::strcmp(argv[1], "--help") || !std::strcmp(argv[1], "-h")) {
+        usage(argc < 2 ? stderr : stdout);
+        return argc < 2 ? 2 : 0;
+    }
+    for (const auto& c : kCommands) {
+        if (std::strcmp(argv[1], c.name) != 0) continue;
+        try {
+            return c.run(argc - 1, argv + 1);
+        } catch (const std::exception& e) {
+            std::fprintf(stderr, "keystone-tool %s: %s\n", c.name, e.what());
+            return 1;
+        }
+    }
+    std::fprintf(stderr, "keystone-tool: unknown command '%s'\n", argv[1]);
+    usage(stderr);
+    return 2;
+}

@@ -1,0 +1,40 @@
+// Detection of the green frame's quadrangle in one camera frame (seed 000,
+// Part 2): Hough line segments over the green-chroma Canny map, merged into
+// lines, and the quadrangle among them that meets the seed's criteria - each
+// side longer than a threshold, opposite sides of similar length, every
+// angle within 30-150 degrees, the sides covered by edge segments, near the
+// image centre - and, beyond the seed, that is green just inside each side
+// and not green just outside it (which rejects the frame's inner edge and
+// anything that is not the frame).
+#pragma once
+
+#include <optional>
+#include <opencv2/core.hpp>
+
+#include "vision/region.hpp"
+
+namespace keystone::vision {
+
+struct DetectorConfig {
+    double minSideFraction = 0.12;   // of the edge map's smaller dimension
+    double minOppositeRatio = 0.5;   // shorter / longer opposite side
+    double minAngleDeg = 30;
+    double maxAngleDeg = 150;
+    double minOverlap = 0.5;         // of each side covered by edge pixels
+    double maxCentreOffset = 0.35;   // quad centre from image centre, fraction of the size
+    double minGreenFraction = 0.6;   // of each side's points green inside, not outside
+    int houghThreshold = 25;
+    int maxLines = 14;
+};
+
+struct Detection {
+    Quad2 corners;  // distorted camera pixels (full resolution), TL TR BR BL
+    double score = 0;
+};
+
+// edges: Canny map, dilated: the same dilated by one pixel, chroma: green
+// excess; all at `scale` times the camera resolution.
+std::optional<Detection> detectGreenFrame(const cv::Mat& edges, const cv::Mat& dilated, const cv::Mat& chroma,
+                                          double scale, const DetectorConfig& config = {});
+
+}  // namespace keystone::vision

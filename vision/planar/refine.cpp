@@ -1,0 +1,196 @@
+#include "vision/planar/refine.hpp"
+
+#include <Eigen/Dense>
+#include <algorithm>
+#include <cmath>
+
+#include "vision/homography.hpp"
+
+namespace keystone::vision {
+
+EdgeRefiner::EdgeRefiner(const ProCamPair& pair, RefineConfig config) : pair_(pair), config_(config) {
+    const double W = pair.projector.width, H = pair.projector.height;
+    // Outer sides of the projector image (top, right, bottom, left) as lines
+    // a u + b v + c = 0 in projector pixels.
+    sideLines_ = {Eigen::Vector3d(0, 1, 0.5), Eigen::Vector3d(1, 0, -(W - 0.5)), Eigen::Vector3d(0, 1, -(H - 0.5)),
+                  Eigen::Vector3d(1, 0, 0.5)};
+    const Eigen::Vector2d corner[4] = {{-0.5, -0.5}, {W - 0.5, -0.5}, {W - 0.5, H - 0.5}, {-0.5, H - 0.5}};
+    const Eigen::Vector2d outward[4] = {{0, -1}, {1, 0}, {0, 1}, {-1, 0}};
+    const int n = config.pointsPerSide;
+    for (int side = 0; side < 4; ++side) {
+        for (int i = 0; i < n; ++i) {
+            // Keep 6% away from the corners, where the neighbouring side's
+            // edge would enter the profile.
+            const double a = 0.06 + 0.88 * (i + 0.5) / n;
+            samples_.emplace_back((1 - a) * corner[side] + a * corner[(side + 1) % 4], outward[side]);
+            sampleSide_.push_back(side);
+        }
+    }
+    for (int v = 0; v < 256; ++v) linear_[v] = static_cast<float>(std::pow(v / 255.0, config.gamma));
+    observations_.reserve(samples_.size());
+}
+
+double EdgeRefiner::linearChroma(const cv::Mat& bgr, double x, double y) const {
+    // Bilinear over the four neighbours, each taken to linear light first.
+    const int x0 = static_cast<int>(std::floor(x)), y0 = static_cast<int>(std::floor(y));
+    if (x0 < 0 || y0 < 0 || x0 + 1 >= bgr.cols || y0 + 1 >= bgr.rows) return -1;
+    const double fx = x - x0, fy = y - y0;
+    auto chroma = [&](int xx, int yy) {
+        const uint8_t* p = bgr.ptr<uint8_t>(yy) + 3 * xx;
+        return static_cast<double>(linear_[p[1]] - std::max(linear_[p[0]], linear_[p[2]]));
+    };
+    return (1 - fy) * ((1 - fx) * chroma(x0, y0) + fx * chroma(x0 + 1, y0)) +
+           fy * ((1 - fx) * chroma(x0, y0 + 1) + fx * chroma(x0 + 1, y0 + 1));
+}
+
+int EdgeRefiner::observe(const cv::Mat& bgr, const PlaneState& state, double searchPx) {
+    observations_.clear();
+    const Eigen::Matrix3d H = planeInducedHomography(pair_, state.toPlane());
+    const auto& cam = pair_.camera;
+    constexpr double kStep = 0.5;
+    const double plateau = 3.0;  // how far past the edge to look for the two levels
+    const int half = static_cast<int>(std::ceil((searchPx + plateau) / kStep));
+    profile_.resize(static_cast<size_t>(2 * half + 1));
+    for (size_t s = 0; s < samples_.size(); ++s) {
+        const auto& [xp, outward] = samples_[s];
+        const Eigen::Vector2d c0 = cam.distort(applyHomography(H, xp));
+        const Eigen::Vector2d c1 = cam.distort(applyHomography(H, xp + outward));
+        Eigen::Vector2d normal = c1 - c0;
+        const double len = normal.norm();
+        if (!(len > 1e-6)) continue;
+        normal /= len;
+        bool inside = true;
+        for (int k = -half; k <= half && inside; ++k) {
+            const Eigen::Vector2d q = c0 + (k * kStep) * normal;
+            const double v = linearChroma(bgr, q.x(), q.y());
+            if (v == -1) inside = false;
+            profile_[static_cast<size_t>(k + half)] = v;
+        }
+        if (!inside) continue;
+        // Steepest drop from inside (green) to outside (wall) within the
+        // search range.
+        int best = -1;
+        double bestDrop = 0;
+        const int range = static_cast<int>(std::ceil(searchPx / kStep));
+        for (int k = half - range; k <= half + range; ++k) {
+            const double drop = profile_[static_cast<size_t>(k - 1)] - profile_[static_cast<size_t>(k + 1)];
+            if (drop > bestDrop) {
+                bestDrop = drop;
+                best = k;
+            }
+        }
+        if (best < 0) continue;
+        const int reach = static_cast<int>(plateau / kStep);
+        double hi = -1e9, lo = 1e9;
+        for (int k = std::max(0, best - reach); k <= best; ++k) hi = std::max(hi, profile_[static_cast<size_t>(k)]);
+        for (int k = best; k <= std::min(2 * half, best + reach); ++k) lo = std::min(lo, profile_[static_cast<size_t>(k)]);
+        if (hi - lo < config_.minStep) continue;
+        // Halfway crossing nearest the steepest point, linearly interpolated.
+        const double mid = 0.5 * (hi + lo);
+        double crossing = NAN;
+        for (int dk = 0; dk <= reach && std::isnan(crossing); ++dk) {
+            for (int k : {best + dk, best - dk - 1}) {
+                if (k < 0 || k + 1 > 2 * half) continue;
+                const double a = profile_[static_cast<size_t>(k)], b = profile_[static_cast<size_t>(k + 1)];
+                if (a >= mid && b < mid) {
+                    crossing = (k + (a - mid) / (a - b)) - half;
+                    break;
+                }
+            }
+        }
+        if (std::isnan(crossing)) continue;
+        const Eigen::Vector2d edge = c0 + (crossing * kStep) * normal;
+        observations_.push_back({cam.undistort(edge), sampleSide_[s]});
+    }
+    return static_cast<int>(observations_.size());
+}
+
+namespace {
+
+// Signed distance of each observation to the image of its side.
+void residuals(const ProCamPair& pair, const std::array<Eigen::Vector3d, 4>& sides, const PlaneState& s,
+               const std::vector<std::pair<Eigen::Vector2d, int>>& obs, Eigen::VectorXd* r) {
+    const Eigen::Matrix3d Hinv_t = planeInducedHomography(pair, s.toPlane()).inverse().transpose();
+    Eigen::Vector3d lines[4];
+    for (int i = 0; i < 4; ++i) {
+        lines[i] = Hinv_t * sides[static_cast<size_t>(i)];
+        lines[i] /= lines[i].head<2>().norm();
+    }
+    r->resize(static_cast<Eigen::Index>(obs.size()));
+    for (size_t i = 0; i < obs.size(); ++i)
+        (*r)(static_cast<Eigen::Index>(i)) = lines[obs[i].second].dot(obs[i].first.homogeneous());
+}
+
+}  // namespace
+
+bool EdgeRefiner::fit(PlaneState* state, int iterations) {
+    if (observations_.size() < 12) return false;
+    std::vector<std::pair<Eigen::Vector2d, int>> obs;
+    obs.reserve(observations_.size());
+    for (const auto& o : observations_) obs.emplace_back(o.point, o.side);
+    Eigen::VectorXd r, rp, rm;
+    Eigen::MatrixXd J(static_cast<Eigen::Index>(obs.size()), 3);
+    PlaneState s = *state;
+    for (int it = 0; it < iterations; ++it) {
+        residuals(pair_, sideLines_, s, obs, &r);
+        // Central differences: three parameters, cheap, and exact enough
+        // for Gauss-Newton (the residuals are smooth in the state).
+        const double steps[3] = {1e-5, 1e-5, 1e-5 * s.w};
+        for (int j = 0; j < 3; ++j) {
+            PlaneState a = s, b = s;
+            double* pa = j == 0 ? &a.p : j == 1 ? &a.q : &a.w;
+            double* pb = j == 0 ? &b.p : j == 1 ? &b.q : &b.w;
+            *pa += steps[j];
+            *pb -= steps[j];
+            residuals(pair_, sideLines_, a, obs, &rp);
+            residuals(pair_, sideLines_, b, obs, &rm);
+            J.col(j) = (rp - rm) / (2 * steps[j]);
+        }
+        // Huber weights.
+        Eigen::Matrix3d A = Eigen::Matrix3d::Zero();
+        Eigen::Vector3d g = Eigen::Vector3d::Zero();
+        for (Eigen::Index i = 0; i < r.size(); ++i) {
+            const double a = std::abs(r(i));
+            const double w = a <= config_.huberPx ? 1.0 : config_.huberPx / a;
+            A += w * J.row(i).transpose() * J.row(i);
+            g += w * J.row(i).transpose() * r(i);
+        }
+        A.diagonal() *= 1.0 + 1e-9;
+        const Eigen::Vector3d delta = A.ldlt().solve(-g);
+        if (!delta.allFinite()) return false;
+        s.p += delta(0);
+        s.q += delta(1);
+        s.w += delta(2);
+        if (!(s.w > 0)) return false;
+        if (std::abs(delta(0)) < 1e-7 && std::abs(delta(1)) < 1e-7 && std::abs(delta(2)) < 1e-7 * s.w) break;
+    }
+    *state = s;
+    return true;
+}
+
+RefineResult EdgeRefiner::refine(const cv::Mat& bgr, const PlaneState& initial) {
+    RefineResult result;
+    result.state = initial;
+    PlaneState s = initial;
+    if (observe(bgr, s, config_.searchPx) < 12 || !fit(&s, config_.iterations)) return result;
+    if (observe(bgr, s, config_.finalSearchPx) < 12 || !fit(&s, config_.iterations)) return result;
+    Eigen::VectorXd r;
+    std::vector<std::pair<Eigen::Vector2d, int>> obs;
+    for (const auto& o : observations_) obs.emplace_back(o.point, o.side);
+    residuals(pair_, sideLines_, s, obs, &r);
+    double sum = 0;
+    for (Eigen::Index i = 0; i < r.size(); ++i) {
+        if (std::abs(r(i)) < 1.0) {
+            ++result.inliers;
+            sum += r(i) * r(i);
+        }
+    }
+    result.points = static_cast<int>(obs.size());
+    result.rmsPx = result.inliers ? std::sqrt(sum / result.inliers) : 0;
+    result.fraction = static_cast<double>(result.inliers) / static_cast<double>(samples_.size());
+    result.state = s;
+    result.ok = true;
+    return result;
+}
+
+}  // namespace keystone::vision

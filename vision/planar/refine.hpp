@@ -1,0 +1,72 @@
+// Sub-pixel refinement of the plane from the green frame's outer edge, so
+// that the estimate is not limited by the particles' spacing.
+//
+// For sample points along each side of the projector image, the current
+// plane predicts where the side crosses the camera image. Along the side's
+// normal there, the green chroma profile is read in linear light and the
+// edge is placed where it crosses halfway between the green border's level
+// and the wall's: under any symmetric blur (projector defocus, camera optics)
+// that is where the step is, which the point of steepest 8-bit gradient is
+// not once gamma has bent the profile. The observed points are undistorted,
+// and (p, q, w) are fitted by Gauss-Newton with Huber weights so that each
+// lies on the image of its side: the side of the projector image is a line
+// l_p, whose image in undistorted camera pixels is l_c = H_cam_proj^-T l_p,
+// and the residual is the point's signed distance to l_c.
+#pragma once
+
+#include <array>
+#include <opencv2/core.hpp>
+#include <vector>
+
+#include "vision/camera.hpp"
+#include "vision/planar/plane_state.hpp"
+
+namespace keystone::vision {
+
+struct RefineConfig {
+    int pointsPerSide = 48;
+    double searchPx = 6.0;       // first pass: how far along the normal to look, camera px
+    double finalSearchPx = 2.0;  // second pass, around the first pass's fit
+    double minStep = 0.05;       // linear-light chroma step an edge needs (0..1)
+    double gamma = 2.2;          // camera transfer curve
+    double huberPx = 0.4;
+    int iterations = 6;
+};
+
+struct RefineResult {
+    bool ok = false;
+    PlaneState state;
+    int points = 0;       // observed edge points used
+    int inliers = 0;      // within 1 px of the fit
+    double rmsPx = 0;     // of the inliers
+    double fraction = 0;  // inliers / points sampled
+};
+
+class EdgeRefiner {
+public:
+    EdgeRefiner(const ProCamPair& pair, RefineConfig config);
+
+    RefineResult refine(const cv::Mat& bgr, const PlaneState& initial);
+
+private:
+    struct Observation {
+        Eigen::Vector2d point;  // undistorted camera pixels
+        int side;
+    };
+
+    // Finds the edge along the predicted sides; returns the number found.
+    int observe(const cv::Mat& bgr, const PlaneState& state, double searchPx);
+    bool fit(PlaneState* state, int iterations);
+    double linearChroma(const cv::Mat& bgr, double x, double y) const;
+
+    ProCamPair pair_;
+    RefineConfig config_;
+    std::array<Eigen::Vector3d, 4> sideLines_;  // projector image's outer sides, homogeneous lines
+    std::vector<std::pair<Eigen::Vector2d, Eigen::Vector2d>> samples_;  // projector point, outward normal
+    std::vector<int> sampleSide_;
+    std::vector<Observation> observations_;
+    std::vector<double> profile_;
+    float linear_[256];
+};
+
+}  // namespace keystone::vision

@@ -1,0 +1,126 @@
+#include "vision/planar/tracker.hpp"
+
+#include "vision/homography.hpp"
+#include "vision/region.hpp"
+
+namespace keystone::vision {
+
+const char* toString(TrackState s) {
+    switch (s) {
+    case TrackState::Searching: return "searching";
+    case TrackState::Tracking: return "tracking";
+    }
+    return "searching";
+}
+
+namespace {
+
+template <typename S>
+class FilterCoreImpl final : public FilterCore {
+public:
+    FilterCoreImpl(const ProCamPair& pair, const ParticleFilterConfig& config) : pf_(pair, config) {}
+    void reset(const PlaneState& s, double spread) override { pf_.reset(s, spread); }
+    void predict() override { pf_.predict(); }
+    FilterScore update(const EdgeMapView& edges) override { return pf_.update(edges); }
+    PlaneState estimate() const override { return pf_.estimate(); }
+    void resample() override { pf_.resample(); }
+    void shift(const PlaneState& delta) override { pf_.shift(delta); }
+
+private:
+    ParticleFilter<S> pf_;
+};
+
+}  // namespace
+
+std::unique_ptr<FilterCore> makeFilterCore(const ProCamPair& pair, const ParticleFilterConfig& config,
+                                           FilterScalar scalar) {
+    if (scalar == FilterScalar::Fixed) return std::make_unique<FilterCoreImpl<Q16>>(pair, config);
+    return std::make_unique<FilterCoreImpl<float>>(pair, config);
+}
+
+PlanarTracker::PlanarTracker(const ProCamPair& pair, const TrackerConfig& config)
+    : pair_(pair),
+      config_(config),
+      edges_(config.edges),
+      filter_(makeFilterCore(pair, config.filter, config.scalar)),
+      refiner_(pair, config.refine),
+      smoother_(config.smoothing) {}
+
+void PlanarTracker::reset() {
+    state_ = TrackState::Searching;
+    badFrames_ = 0;
+    smoother_.reset();
+}
+
+std::optional<PlaneState> PlanarTracker::search(const cv::Mat& bgr) {
+    const auto detection =
+        detectGreenFrame(edges_.edges(), edges_.dilated(), edges_.chroma(), edges_.scale(), config_.detector);
+    if (!detection) return std::nullopt;
+    // Initial plane from the detected corners by the 3D recovery of Part 3.
+    const double W = pair_.projector.width, H = pair_.projector.height;
+    const Quad2 proj = {Eigen::Vector2d(-0.5, -0.5), Eigen::Vector2d(W - 0.5, -0.5), Eigen::Vector2d(W - 0.5, H - 0.5),
+                        Eigen::Vector2d(-0.5, H - 0.5)};
+    Quad2 cam;
+    for (size_t i = 0; i < 4; ++i) cam[i] = pair_.camera.undistort(detection->corners[i]);
+    const Region3D region = recoverRegion(pair_, cam, proj);
+    if (!(region.plane.n.z() > 0.2) || !(region.plane.d > 0)) return std::nullopt;
+    const RefineResult refined = refiner_.refine(bgr, PlaneState::fromPlane(region.plane));
+    if (!refined.ok || refined.fraction < 0.5) return std::nullopt;
+    return refined.state;
+}
+
+void PlanarTracker::finish(const PlaneState& s, double timestamp, TrackResult* out) {
+    const double dt = haveTimestamp_ ? timestamp - lastTimestamp_ : 0;
+    out->state = TrackState::Tracking;
+    out->plane = s.toPlane();
+    out->H_cam_proj = planeInducedHomography(pair_, *out->plane);
+    const PlaneState smooth = smoother_.filter(s, dt);
+    // A plane some projector ray misses (grazing) has no correction: keep
+    // showing the last good one rather than an unwarped picture.
+    if (auto c = computeCorrection(pair_, smooth.toPlane(), config_.contentWidth, config_.contentHeight,
+                                   config_.greenFramePx))
+        lastCorrection_ = c;
+    out->correction = lastCorrection_;
+}
+
+TrackResult PlanarTracker::process(const cv::Mat& bgr, double timestamp) {
+    TrackResult out;
+    edges_.compute(bgr);
+    if (state_ == TrackState::Searching) {
+        if (const auto found = search(bgr)) {
+            state_ = TrackState::Tracking;
+            badFrames_ = 0;
+            smoother_.reset();
+            filter_->reset(*found, 1.0);
+            finish(*found, timestamp, &out);
+            out.filterScore = filter_->update(edges_.dilatedView()).best;
+        }
+    } else {
+        filter_->predict();
+        const FilterScore score = filter_->update(edges_.dilatedView());
+        const PlaneState estimate = filter_->estimate();
+        filter_->resample();
+        const RefineResult refined = refiner_.refine(bgr, estimate);
+        const bool good = refined.ok && refined.fraction >= config_.minInlierFraction;
+        out.filterScore = score.best;
+        if (good) {
+            // The refinement is a far sharper measurement than the edge-hit
+            // likelihood: move the cloud onto it, keeping its spread.
+            filter_->shift({refined.state.p - estimate.p, refined.state.q - estimate.q, refined.state.w - estimate.w});
+            out.edgePoints = refined.points;
+            out.residualPx = refined.rmsPx;
+        }
+        if (!good || score.best < config_.lossScore) ++badFrames_;
+        else badFrames_ = 0;
+        if (badFrames_ >= config_.lossFrames) {
+            reset();
+        } else {
+            finish(good ? refined.state : estimate, timestamp, &out);
+        }
+    }
+    lastTimestamp_ = timestamp;
+    haveTimestamp_ = true;
+    return out;
+}
+
+}  // namespace keystone::vision

@@ -1,0 +1,97 @@
+// The planar pipeline of seed 000 for one camera frame at a time: detect the
+// green frame while searching, track the plane with the particle filter,
+// refine it to sub-pixel accuracy, smooth it, and compute the correction.
+#pragma once
+
+#include <memory>
+#include <optional>
+#include <opencv2/core.hpp>
+
+#include "vision/camera.hpp"
+#include "vision/planar/detector.hpp"
+#include "vision/planar/green_edges.hpp"
+#include "vision/planar/particle_filter.hpp"
+#include "vision/planar/refine.hpp"
+#include "vision/planar/smoothing.hpp"
+#include "vision/rectangle.hpp"
+
+namespace keystone::vision {
+
+enum class TrackState { Searching, Tracking };
+const char* toString(TrackState s);
+
+enum class FilterScalar { Float, Fixed };
+
+struct TrackerConfig {
+    int greenFramePx = 12;
+    int contentWidth = 1280;
+    int contentHeight = 720;
+    FilterScalar scalar = FilterScalar::Float;
+    ParticleFilterConfig filter;
+    EdgeConfig edges;
+    DetectorConfig detector;
+    RefineConfig refine;
+    SmoothingConfig smoothing;
+    // Lock is lost when the best particle covers less than this fraction of
+    // the sample points, or the refinement keeps less than `minInlierFraction`
+    // of its points, for `lossFrames` frames in a row.
+    double lossScore = 0.3;
+    double minInlierFraction = 0.3;
+    int lossFrames = 3;
+};
+
+struct TrackResult {
+    TrackState state = TrackState::Searching;
+    std::optional<Plane> plane;          // the tracked plane (unsmoothed)
+    Eigen::Matrix3d H_cam_proj = Eigen::Matrix3d::Identity();
+    std::optional<Correction> correction;  // from the smoothed plane
+    double filterScore = 0;
+    int edgePoints = 0;
+    double residualPx = 0;
+};
+
+// The filter core behind a scalar-independent face.
+class FilterCore {
+public:
+    virtual ~FilterCore() = default;
+    virtual void reset(const PlaneState& s, double spread) = 0;
+    virtual void predict() = 0;
+    virtual FilterScore update(const EdgeMapView& edges) = 0;
+    virtual PlaneState estimate() const = 0;
+    virtual void resample() = 0;
+    virtual void shift(const PlaneState& delta) = 0;
+};
+
+std::unique_ptr<FilterCore> makeFilterCore(const ProCamPair& pair, const ParticleFilterConfig& config,
+                                           FilterScalar scalar);
+
+class PlanarTracker {
+public:
+    PlanarTracker(const ProCamPair& pair, const TrackerConfig& config);
+
+    // One camera frame (BGR8, camera size); `timestamp` in seconds.
+    TrackResult process(const cv::Mat& bgr, double timestamp);
+    // Forgets the lock: the next frame starts a new search.
+    void reset();
+    TrackState state() const { return state_; }
+    const ProCamPair& pair() const { return pair_; }
+    const TrackerConfig& config() const { return config_; }
+
+private:
+    std::optional<PlaneState> search(const cv::Mat& bgr);
+    void finish(const PlaneState& s, double timestamp, TrackResult* out);
+
+    ProCamPair pair_;
+    TrackerConfig config_;
+    GreenEdges edges_;
+    std::unique_ptr<FilterCore> filter_;
+    EdgeRefiner refiner_;
+    PlaneSmoother smoother_;
+    std::optional<Correction> lastCorrection_;
+    TrackState state_ = TrackState::Searching;
+    int badFrames_ = 0;
+    double lastTimestamp_ = 0;
+    bool haveTimestamp_ = false;
+};
+
+}  // namespace keystone::vision
