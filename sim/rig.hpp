@@ -56,7 +56,7 @@ struct WallLook {
     Eigen::Vector2d cardSize = Eigen::Vector2d::Zero();
     Pose cardPose;        // card frame -> wall frame
     double cardAlbedo = 0.9;
-    double wallAlbedoScale = 1.0;  // scales `base`; a dark background for calibration
+    double wallAlbedoScale = 1.0;  // scales the wall (paint and fixtures, not the card); a dark background for calibration
     uint64_t seed = 1;             // texture seed
 };
 
@@ -114,7 +114,7 @@ vision::ProCamPair defaultPair(int cameraWidth = 640, int cameraHeight = 480);
 // The projector image the daemon shows: `content` (any size, BGR8) warped
 // into the projector image by `prewarp` (content px -> projector px; the
 // identity-like fit when not given: content scaled to fill the inside of the
-// frame), black elsewhere, and a pure-green border `greenFramePx` wide at
+// frame, keeping its aspect ratio, centred), black elsewhere, and a pure-green border `greenFramePx` wide at
 // the projector image's outer edge.
 cv::Mat composeProjectorImage(const cv::Mat& content, int projectorWidth, int projectorHeight, int greenFramePx,
                               const std::optional<Eigen::Matrix3d>& prewarp = std::nullopt);

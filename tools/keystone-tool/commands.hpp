@@ -6,5 +6,6 @@ namespace keystone::tool {
 
 int runSim(int argc, char** argv);
 int runDemo(int argc, char** argv);
+int runWarp(int argc, char** argv);
 
 }  // namespace keystone::tool

@@ -1,0 +1,256 @@
+// The named sessions. A hand-held projector moves the whole rig, camera and
+// projector together, so the motion is the rig's pose in front of a fixed
+// wall: a position C (wall frame, metres, the viewer at negative z) and a
+// heading yaw / pitch / roll. The wall's pose in the camera frame follows:
+// with X_w = R_wc X_c + C, the camera sees X_c = R_wc^T (X_w - C).
+//
+// Angles: yaw turns the rig right (towards +x), pitch tilts it up (towards
+// -y), roll about the optical axis; R_wc = Ry(yaw) Rx(pitch) Rz(roll). The
+// wall is seen off-axis by acos(cos yaw cos pitch): the trajectories keep
+// that under ~35 degrees.
+#include <Eigen/Geometry>
+#include <cmath>
+#include <functional>
+#include <numbers>
+#include <opencv2/imgproc.hpp>
+#include <stdexcept>
+#include <string>
+#include <utility>
+
+#include "sim/random.hpp"
+#include "sim/scenario.hpp"
+
+namespace keystone::sim {
+
+namespace {
+
+using detail::Random;
+
+constexpr double kPi = std::numbers::pi;
+constexpr double kDeg = kPi / 180.0;
+
+struct RigState {
+    Eigen::Vector3d C{0, 0, -2};        // rig position, wall frame
+    double yaw = 0, pitch = 0, roll = 0;  // degrees
+};
+
+Pose wallPoseFor(const RigState& s) {
+    const Eigen::Matrix3d R_wc = (Eigen::AngleAxisd(s.yaw * kDeg, Eigen::Vector3d::UnitY()) *
+                                  Eigen::AngleAxisd(s.pitch * kDeg, Eigen::Vector3d::UnitX()) *
+                                  Eigen::AngleAxisd(s.roll * kDeg, Eigen::Vector3d::UnitZ()))
+                                     .toRotationMatrix();
+    Pose p;
+    p.R = R_wc.transpose();
+    p.t = -R_wc.transpose() * s.C;
+    return p;
+}
+
+// 0 -> 1 with zero velocity at both ends (raised cosine); its peak rate is
+// pi / 2 per unit time, so a pan of A degrees over T seconds peaks at
+// A pi / (2 T) deg/s.
+double smoothStep(double u) {
+    if (u <= 0) return 0;
+    if (u >= 1) return 1;
+    return 0.5 - 0.5 * std::cos(kPi * u);
+}
+
+// A repeating schedule of holds and pans: {duration, target} segments; a
+// segment with the same target as the last is a hold.
+double panSchedule(double t, const std::vector<std::pair<double, double>>& segments, double start) {
+    double period = 0;
+    for (const auto& s : segments) period += s.first;
+    double u = std::fmod(t, period);
+    double from = start;
+    for (const auto& [duration, target] : segments) {
+        if (u < duration) return from + (target - from) * smoothStep(u / duration);
+        u -= duration;
+        from = target;
+    }
+    return from;
+}
+
+// Physiological tremor: two sinusoids in the 8-12 Hz band with slowly
+// breathing amplitude, peaking near `amplitude` degrees.
+struct Tremor {
+    double f1, f2, p1, p2, p3;
+    double amplitude;
+
+    Tremor(Random& r, double amp)
+        : f1(r.uniform(8.0, 10.0)), f2(r.uniform(10.0, 12.0)), p1(r.uniform(0, 2 * kPi)), p2(r.uniform(0, 2 * kPi)),
+          p3(r.uniform(0, 2 * kPi)), amplitude(amp) {}
+
+    double at(double t) const {
+        const double envelope = 0.75 + 0.25 * std::sin(2 * kPi * t / 1.7 + p3);
+        return amplitude / 1.6 * envelope * (std::sin(2 * kPi * f1 * t + p1) + 0.6 * std::sin(2 * kPi * f2 * t + p2));
+    }
+};
+
+struct Motion {
+    std::string name;
+    int defaultFrames;
+    std::function<RigState(double)> at;
+};
+
+// Trajectory of a named scenario; phases and tremor frequencies come from the
+// seed so two seeds give two different, equally plausible sessions.
+Motion motionFor(const std::string& name, uint64_t seed) {
+    Random r(seed ^ 0x5eed0f7a11ULL);
+    const double ph1 = r.uniform(0, 2 * kPi), ph2 = r.uniform(0, 2 * kPi), ph3 = r.uniform(0, 2 * kPi);
+    const double ph4 = r.uniform(0, 2 * kPi);
+    const Tremor tremorYaw(r, 0.35), tremorPitch(r, 0.3), tremorRoll(r, 0.2);
+    const auto shake = [=](RigState s, double t, double scale) {
+        s.yaw += scale * tremorYaw.at(t);
+        s.pitch += scale * tremorPitch.at(t);
+        s.roll += scale * tremorRoll.at(t);
+        return s;
+    };
+
+    if (name == "still")
+        return {name, 90, [](double) {
+                    RigState s;
+                    s.C = Eigen::Vector3d(-0.15, 0.05, -1.9);
+                    s.yaw = 18;
+                    s.pitch = 7;
+                    s.roll = 1.5;
+                    return s;
+                }};
+    if (name == "sweep")
+        return {name, 240, [=](double t) {
+                    RigState s;
+                    s.C = Eigen::Vector3d(0.05 * std::sin(2 * kPi * t / 11 + ph3), 0.0, -1.9);
+                    s.yaw = 26 * std::sin(2 * kPi * t / 8 + ph1);
+                    s.pitch = 3 + 12 * std::sin(2 * kPi * t / 5.5 + ph2);
+                    s.roll = 2 * std::sin(2 * kPi * t / 7 + ph3);
+                    return s;
+                }};
+    if (name == "distance")
+        return {name, 180, [=](double t) {
+                    RigState s;
+                    s.C = Eigen::Vector3d(0.1 + 0.05 * std::sin(2 * kPi * t / 5 + ph2), -0.02, -(1.85 + 0.65 * std::sin(2 * kPi * t / 6 + ph1)));
+                    s.yaw = 14 + 4 * std::sin(2 * kPi * t / 7 + ph3);
+                    s.pitch = 5 + 3 * std::sin(2 * kPi * t / 4.5 + ph4);
+                    s.roll = 1;
+                    return s;
+                }};
+    if (name == "tremor")
+        return {name, 150, [=](double t) {
+                    RigState s;
+                    s.C = Eigen::Vector3d(0.05, -0.03, -1.7);
+                    s.yaw = 10 + 3 * std::sin(2 * kPi * t / 9 + ph1);
+                    s.pitch = 4 + 2 * std::sin(2 * kPi * t / 7 + ph2);
+                    s.roll = -1;
+                    return shake(s, t, 1.0);
+                }};
+    if (name == "pan")
+        return {name, 190, [=](double t) {
+                    // Holds and pans of 20-46 degrees, each peaking at <= 60 deg/s.
+                    static const std::vector<std::pair<double, double>> kPans = {
+                        {0.6, -22}, {0.9, 12}, {0.8, 12}, {0.6, -8}, {0.5, -8}, {0.85, 24}, {0.7, 24}, {1.3, -22}};
+                    RigState s;
+                    s.C = Eigen::Vector3d(0.0, 0.0, -2.0);
+                    s.yaw = panSchedule(t, kPans, -22);
+                    s.pitch = 4 + 6 * std::sin(2 * kPi * t / 4.1 + ph1);
+                    return shake(s, t, 0.6);
+                }};
+    if (name == "handheld")
+        return {name, 300, [=](double t) {
+                    // A slow sweep, distance changes, brief pans of +-12 degrees
+                    // (<= 45 deg/s on top of the sweep's ~10) and tremor.
+                    static const std::vector<std::pair<double, double>> kPans = {
+                        {1.2, 0}, {0.45, 12}, {1.5, 12}, {0.45, 0}, {1.0, 0}, {0.45, -12}, {1.2, -12}, {0.45, 0}};
+                    RigState s;
+                    s.C = Eigen::Vector3d(0.05 * std::sin(2 * kPi * t / 6.5 + ph4), 0.03 * std::sin(2 * kPi * t / 5.1 + ph3),
+                           -(1.85 + 0.5 * std::sin(2 * kPi * t / 7.7 + ph3)));
+                    s.yaw = 5 + 15 * std::sin(2 * kPi * t / 9 + ph1) + panSchedule(t, kPans, 0);
+                    s.pitch = 3 + 10 * std::sin(2 * kPi * t / 6.3 + ph2);
+                    s.roll = 2 * std::sin(2 * kPi * t / 8.3 + ph4);
+                    return shake(s, t, 1.0);
+                }};
+    if (name == "cylinder" || name == "heightfield")
+        return {name, 180, [=](double t) {
+                    RigState s;
+                    s.C = Eigen::Vector3d(0.0, 0.0, -1.9);
+                    s.yaw = 12 * std::sin(2 * kPi * t / 8 + ph1);
+                    s.pitch = 3 + 6 * std::sin(2 * kPi * t / 6 + ph2);
+                    return shake(s, t, 0.5);
+                }};
+    throw std::invalid_argument("unknown scenario '" + name + "'");
+}
+
+// A colourful 16:9 test card: colour bars, a grey ramp, a grid and a circle.
+cv::Mat testContent() {
+    const int w = 640, h = 360;
+    cv::Mat img(h, w, CV_8UC3, cv::Scalar(40, 40, 40));
+    const cv::Scalar bars[] = {{235, 235, 235}, {16, 235, 235}, {235, 235, 16}, {16, 235, 16},
+                               {235, 16, 235},  {16, 16, 235},  {235, 16, 16}};
+    const int barH = 230;
+    for (int i = 0; i < 7; ++i)
+        cv::rectangle(img, cv::Rect(i * w / 7, 0, (i + 1) * w / 7 - i * w / 7, barH), bars[i], cv::FILLED);
+    for (int i = 0; i < 8; ++i) {
+        const int v = 16 + i * 219 / 7;
+        cv::rectangle(img, cv::Rect(i * w / 8, barH, (i + 1) * w / 8 - i * w / 8, 70), cv::Scalar(v, v, v), cv::FILLED);
+    }
+    cv::rectangle(img, cv::Rect(0, barH + 70, w, h - barH - 70), cv::Scalar(120, 60, 20), cv::FILLED);
+    for (int x = 40; x < w; x += 40) cv::line(img, {x, 0}, {x, h - 1}, cv::Scalar(90, 90, 90), 1);
+    for (int y = 40; y < h; y += 40) cv::line(img, {0, y}, {w - 1, y}, cv::Scalar(90, 90, 90), 1);
+    cv::circle(img, {w / 2, h / 2}, 150, cv::Scalar(255, 255, 255), 2, cv::LINE_AA);
+    cv::line(img, {w / 2 - 20, h / 2}, {w / 2 + 20, h / 2}, cv::Scalar(0, 0, 0), 3);
+    cv::line(img, {w / 2, h / 2 - 20}, {w / 2, h / 2 + 20}, cv::Scalar(0, 0, 0), 3);
+    cv::putText(img, "keystoned", {w / 2 - 120, h - 18}, cv::FONT_HERSHEY_SIMPLEX, 1.4, cv::Scalar(255, 255, 255), 3,
+                cv::LINE_AA);
+    return img;
+}
+
+}  // namespace
+
+std::vector<std::string> scenarioNames() {
+    return {"still", "sweep", "distance", "tremor", "pan", "handheld", "cylinder", "heightfield"};
+}
+
+Scenario makeScenario(const std::string& name, const ScenarioOptions& options) {
+    if (options.frames < 0) throw std::invalid_argument("scenario frames must be >= 0");
+    if (!(options.noiseSigma >= 0)) throw std::invalid_argument("scenario noise sigma must be >= 0");
+    const Motion motion = motionFor(name, options.seed);
+
+    std::shared_ptr<const Surface> surface;
+    if (name == "cylinder")
+        surface = makeCylinderSurface(2.0);
+    else if (name == "heightfield")
+        surface = makeHeightFieldSurface(0.03, 0.9, 0.7);
+    else
+        surface = makePlaneSurface();
+
+    WallLook look;
+    look.seed = options.seed;
+    RigOptics optics;
+    optics.noiseSigma = options.noiseSigma;
+
+    const double frameRate = 30.0;
+    const int frames = options.frames > 0 ? options.frames : motion.defaultFrames;
+    std::vector<Pose> poses;
+    poses.reserve(static_cast<size_t>(frames));
+    for (int i = 0; i < frames; ++i) poses.push_back(wallPoseFor(motion.at(i / frameRate)));
+
+    return Scenario{name,
+                    Rig(defaultPair(options.cameraWidth, options.cameraHeight), std::move(surface), look, optics),
+                    std::move(poses),
+                    frameRate,
+                    12,
+                    testContent(),
+                    options.seed};
+}
+
+cv::Mat Scenario::renderFrame(int i) const {
+    const auto& proj = rig.pair().projector;
+    return renderFrame(i, composeProjectorImage(content, proj.width, proj.height, greenFramePx));
+}
+
+cv::Mat Scenario::renderFrame(int i, const cv::Mat& projectorImage) const {
+    if (i < 0 || i >= frameCount()) throw std::out_of_range("scenario frame index out of range");
+    // Each frame's noise from its own stream, so frame i does not depend on
+    // which frames were rendered before it.
+    return rig.render(projectorImage, wallPoses[static_cast<size_t>(i)],
+                      detail::mixSeed(seed * 0x100000001b3ULL + static_cast<uint64_t>(i)));
+}
+
+}  // namespace keystone::sim
