@@ -85,6 +85,23 @@ int EdgeRefiner::observe(const cv::Mat& bgr, const PlaneState& state, double sea
         for (int k = std::max(0, best - reach); k <= best; ++k) hi = std::max(hi, profile_[static_cast<size_t>(k)]);
         for (int k = best; k <= std::min(2 * half, best + reach); ++k) lo = std::min(lo, profile_[static_cast<size_t>(k)]);
         if (hi - lo < config_.minStep) continue;
+        // Only a clean step is trusted: where the wall's albedo changes
+        // within the blur of the edge (a print, a picture frame's moulding)
+        // the halfway point moves off the projector's edge. The projector's
+        // light magnifies such albedo changes on the green side, so a plateau
+        // that is not flat on either side marks the point as unusable.
+        const int flat = static_cast<int>(std::ceil(1.5 / kStep));
+        double inMin = 1e9, inMax = -1e9, outMin = 1e9, outMax = -1e9;
+        for (int k = std::max(0, best - reach); k <= best - flat; ++k) {
+            inMin = std::min(inMin, profile_[static_cast<size_t>(k)]);
+            inMax = std::max(inMax, profile_[static_cast<size_t>(k)]);
+        }
+        for (int k = best + flat; k <= std::min(2 * half, best + reach); ++k) {
+            outMin = std::min(outMin, profile_[static_cast<size_t>(k)]);
+            outMax = std::max(outMax, profile_[static_cast<size_t>(k)]);
+        }
+        const double tolerance = config_.maxPlateauVariation * (hi - lo);
+        if (inMax - inMin > tolerance || outMax - outMin > tolerance) continue;
         // Halfway crossing nearest the steepest point, linearly interpolated.
         const double mid = 0.5 * (hi + lo);
         double crossing = NAN;
@@ -174,10 +191,30 @@ RefineResult EdgeRefiner::refine(const cv::Mat& bgr, const PlaneState& initial) 
     PlaneState s = initial;
     if (observe(bgr, s, config_.searchPx) < 12 || !fit(&s, config_.iterations)) return result;
     if (observe(bgr, s, config_.finalSearchPx) < 12 || !fit(&s, config_.iterations)) return result;
+    // Huber weights bound an outlier's pull but do not remove it; a few
+    // edge points caught on something else (a picture frame touching the
+    // border, a green patch of content) still tilt the plane by degrees
+    // while moving the corners by a tenth of a pixel. Drop every point
+    // beyond three robust sigmas (MAD) of the fit and fit once more.
     Eigen::VectorXd r;
     std::vector<std::pair<Eigen::Vector2d, int>> obs;
     for (const auto& o : observations_) obs.emplace_back(o.point, o.side);
     residuals(pair_, sideLines_, s, obs, &r);
+    {
+        std::vector<double> absr(static_cast<size_t>(r.size()));
+        for (Eigen::Index i = 0; i < r.size(); ++i) absr[static_cast<size_t>(i)] = std::abs(r(i));
+        std::nth_element(absr.begin(), absr.begin() + static_cast<std::ptrdiff_t>(absr.size() / 2), absr.end());
+        const double sigma = 1.4826 * absr[absr.size() / 2];
+        const double cut = std::max(3 * sigma, config_.minOutlierCutPx);
+        size_t kept = 0;
+        for (size_t i = 0; i < observations_.size(); ++i)
+            if (std::abs(r(static_cast<Eigen::Index>(i))) <= cut) observations_[kept++] = observations_[i];
+        observations_.resize(kept);
+        if (!fit(&s, config_.iterations)) return result;
+        obs.clear();
+        for (const auto& o : observations_) obs.emplace_back(o.point, o.side);
+        residuals(pair_, sideLines_, s, obs, &r);
+    }
     double sum = 0;
     for (Eigen::Index i = 0; i < r.size(); ++i) {
         if (std::abs(r(i)) < 1.0) {

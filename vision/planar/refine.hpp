@@ -28,8 +28,10 @@ struct RefineConfig {
     double searchPx = 6.0;       // first pass: how far along the normal to look, camera px
     double finalSearchPx = 2.0;  // second pass, around the first pass's fit
     double minStep = 0.05;       // linear-light chroma step an edge needs (0..1)
+    double maxPlateauVariation = 0.3;  // of the step, on either side of the edge
     double gamma = 2.2;          // camera transfer curve
     double huberPx = 0.4;
+    double minOutlierCutPx = 0.15;  // the MAD outlier cut never goes below this
     int iterations = 6;
 };
 

@@ -15,9 +15,9 @@ namespace keystone::vision {
 
 struct SmoothingConfig {
     bool enabled = true;
-    double minCutoffHz = 0.8;
-    double betaSlope = 4.0;     // per (slope unit / s)
-    double betaDepth = 6.0;     // per (fraction of w / s)
+    double minCutoffHz = 2.0;
+    double betaSlope = 30.0;    // per (slope unit / s)
+    double betaDepth = 30.0;    // per (fraction of w / s)
     double derivativeCutoffHz = 2.0;
 };
 
