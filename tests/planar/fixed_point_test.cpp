@@ -15,9 +15,12 @@ TEST(FixedPoint, ArithmeticMatchesDoubleWithinResolution) {
             const kv::Q16 fa(a), fb(b);
             EXPECT_NEAR((fa + fb).toDouble(), a + b, 2 * eps);
             EXPECT_NEAR((fa - fb).toDouble(), a - b, 2 * eps);
-            if (std::abs(a * b) < 30000) EXPECT_NEAR((fa * fb).toDouble(), a * b, eps * (1 + std::abs(a) + std::abs(b)));
-            if (std::abs(b) > 0.01 && std::abs(a / b) < 30000)
+            if (std::abs(a * b) < 30000) {
+                EXPECT_NEAR((fa * fb).toDouble(), a * b, eps * (1 + std::abs(a) + std::abs(b)));
+            }
+            if (std::abs(b) > 0.01 && std::abs(a / b) < 30000) {
                 EXPECT_NEAR((fa / fb).toDouble(), a / b, eps * (1 + std::abs(a / b) / std::abs(b) * 2 + 1 / std::abs(b)));
+            }
         }
     }
 }

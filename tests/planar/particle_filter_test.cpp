@@ -73,9 +73,14 @@ TEST(ParticleFilter, TruthScoresHigherThanAWrongPlane) {
     const kv::EdgeMapView view{edges.data, edges.cols, edges.rows, static_cast<int>(edges.step[0]), 0.5};
     kv::ParticleFilter<float> pf(pair, {});
     const int atTruth = pf.hitsFor(kv::PlaneState::fromPlane(truth), view);
-    const int off = pf.hitsFor(kv::PlaneState::fromPlane(tilted(0, 5, 1.2)), view);
     EXPECT_GE(atTruth, 4 * pf.config().samplesPerSide * 95 / 100);
-    EXPECT_LT(off, atTruth / 2);
+    // Camera and projector are rigidly mounted, so planes far apart in
+    // state move the frame only a few pixels in the image: the score must
+    // still fall clearly once the corners are a few pixels off.
+    const kv::Plane wrong = tilted(0, 5, 1.2);
+    ASSERT_GT(ks::cornerErrorPx(pair, wrong, truth), 4.0);
+    const int off = pf.hitsFor(kv::PlaneState::fromPlane(wrong), view);
+    EXPECT_LT(off, atTruth * 6 / 10);
 }
 
 TEST(ParticleFilter, FloatAndFixedConvergeToTheTruth) {

@@ -103,6 +103,7 @@ INSTANTIATE_TEST_SUITE_P(Scenes, PlanarTracking,
                                            std::make_tuple("sweep", 640, 480, 2.0),
                                            std::make_tuple("tremor", 640, 480, 5.0),
                                            std::make_tuple("handheld", 640, 480, 2.0),
+                                           std::make_tuple("pan", 640, 480, 10.0),
                                            std::make_tuple("distance", 320, 240, 2.0),
                                            std::make_tuple("handheld", 320, 240, 5.0)));
 

@@ -122,6 +122,58 @@ int EdgeRefiner::observe(const cv::Mat& bgr, const PlaneState& state, double sea
     return static_cast<int>(observations_.size());
 }
 
+void EdgeRefiner::rejectOffLine() {
+    // Each side of the projector image is a straight line in undistorted
+    // camera pixels whatever the plane, so every side's points can be
+    // checked against a line fitted to them alone. Points where the wall
+    // itself has an edge or a print under the border form clusters offset
+    // by a few tenths of a pixel; in the joint plane fit they would tilt all
+    // four sides a little, here they stand out against their own side. The
+    // consensus line comes from an exhaustive search over point pairs at
+    // least a quarter of the side apart (a few hundred candidates), the
+    // inlier band from the consensus residuals' median absolute deviation.
+    std::vector<Observation> kept;
+    kept.reserve(observations_.size());
+    std::vector<Eigen::Vector2d> pts;
+    std::vector<double> absr;
+    for (int side = 0; side < 4; ++side) {
+        pts.clear();
+        for (const auto& o : observations_)
+            if (o.side == side) pts.push_back(o.point);
+        const size_t n = pts.size();
+        if (n < 6) continue;
+        const double band = 2 * config_.minOutlierCutPx;
+        Eigen::Vector2d bestNormal = Eigen::Vector2d::UnitX();
+        double bestOffset = 0, bestCost = 1e300;
+        for (size_t i = 0; i < n; ++i) {
+            for (size_t j = i + std::max<size_t>(1, n / 4); j < n; ++j) {
+                const Eigen::Vector2d d = pts[j] - pts[i];
+                if (d.norm() < 1e-9) continue;
+                const Eigen::Vector2d nrm = Eigen::Vector2d(-d.y(), d.x()).normalized();
+                const double off = nrm.dot(pts[i]);
+                double cost = 0;  // truncated quadratic (MSAC)
+                for (const auto& p : pts) {
+                    const double r = nrm.dot(p) - off;
+                    cost += std::min(r * r, band * band);
+                }
+                if (cost < bestCost) {
+                    bestCost = cost;
+                    bestNormal = nrm;
+                    bestOffset = off;
+                }
+            }
+        }
+        absr.resize(n);
+        for (size_t i = 0; i < n; ++i) absr[i] = std::abs(bestNormal.dot(pts[i]) - bestOffset);
+        std::vector<double> sorted = absr;
+        std::nth_element(sorted.begin(), sorted.begin() + static_cast<std::ptrdiff_t>(n / 2), sorted.end());
+        const double cut = std::max(3 * 1.4826 * sorted[n / 2], config_.minOutlierCutPx);
+        for (size_t i = 0; i < n; ++i)
+            if (absr[i] <= cut) kept.push_back({pts[i], side});
+    }
+    observations_.swap(kept);
+}
+
 namespace {
 
 // Signed distance of each observation to the image of its side.
@@ -190,7 +242,9 @@ RefineResult EdgeRefiner::refine(const cv::Mat& bgr, const PlaneState& initial) 
     result.state = initial;
     PlaneState s = initial;
     if (observe(bgr, s, config_.searchPx) < 12 || !fit(&s, config_.iterations)) return result;
-    if (observe(bgr, s, config_.finalSearchPx) < 12 || !fit(&s, config_.iterations)) return result;
+    if (observe(bgr, s, config_.finalSearchPx) < 12) return result;
+    rejectOffLine();
+    if (!fit(&s, config_.iterations)) return result;
     // Huber weights bound an outlier's pull but do not remove it; a few
     // edge points caught on something else (a picture frame touching the
     // border, a green patch of content) still tilt the plane by degrees

@@ -59,6 +59,9 @@ private:
     // Finds the edge along the predicted sides; returns the number found.
     int observe(const cv::Mat& bgr, const PlaneState& state, double searchPx);
     bool fit(PlaneState* state, int iterations);
+    // Drops the points that do not lie on a straight line with the rest of
+    // their side.
+    void rejectOffLine();
     double linearChroma(const cv::Mat& bgr, double x, double y) const;
 
     ProCamPair pair_;
