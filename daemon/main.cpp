@@ -1,4 +1,6 @@
 // keystoned: the keystone-correction daemon.
+#include <signal.h>
+
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
@@ -6,23 +8,73 @@
 #include <opencv2/core/utility.hpp>
 #include <string>
 
+#include "daemon/config.hpp"
+#include "daemon/daemon.hpp"
+#include "daemon/event_loop.hpp"
 #include "daemon/replay.hpp"
+#ifdef KEYSTONE_HAVE_V4L2
+#include "drivers/v4l2_source.hpp"
+#endif
 
 namespace {
 
+constexpr const char* kDefaultConfig = "/etc/keystoned/keystoned.conf";
+
 void usage(FILE* out) {
     std::fprintf(out,
-                 "usage: keystoned --replay DIR [--trace FILE] [--fixed-point]\n"
-                 "  --replay DIR    play a scene directory through the pipeline, no display\n"
-                 "  --trace FILE    write one JSON line per frame (default: stdout)\n"
-                 "  --fixed-point   run the particle filter in Q16.16 fixed point\n");
+                 "usage: keystoned [--config FILE] [--socket PATH] [--trace FILE]\n"
+                 "       keystoned --replay DIR [--trace FILE] [--fixed-point]\n"
+                 "       keystoned --check-config FILE\n"
+                 "       keystoned --list-cameras\n"
+                 "  --config FILE        run the daemon with this configuration (default %s)\n"
+                 "  --socket PATH        control socket (overrides the configuration)\n"
+                 "  --check-config FILE  validate a configuration file and exit\n"
+                 "  --list-cameras       list the V4L2 capture devices\n"
+                 "  --replay DIR         play a scene directory through the pipeline, no display\n"
+                 "  --trace FILE         write one JSON line per frame (replay default: stdout)\n"
+                 "  --fixed-point        run the particle filter in Q16.16 fixed point\n",
+                 kDefaultConfig);
+}
+
+int runDaemon(const std::string& configPath, const std::string& socket, const std::string& trace) {
+    using namespace keystone::daemon;
+    // Blocked before anything else runs (OpenCV may start threads): these
+    // signals only ever arrive through sd-event's signalfd.
+    sigset_t set;
+    sigemptyset(&set);
+    sigaddset(&set, SIGTERM);
+    sigaddset(&set, SIGINT);
+    sigaddset(&set, SIGHUP);
+    sigprocmask(SIG_BLOCK, &set, nullptr);
+    // A client that hangs up mid-reply must not kill the daemon.
+    signal(SIGPIPE, SIG_IGN);
+
+    Config config = loadConfig(configPath);
+    EventLoop loop;
+    DaemonOptions options;
+    options.configPath = configPath;
+    options.socketPath = socket;
+    options.tracePath = trace;
+    Daemon daemon(loop, config, options);
+    Source term = loop.addSignal(SIGTERM, [&] { loop.exit(0); });
+    Source intr = loop.addSignal(SIGINT, [&] { loop.exit(0); });
+    Source hup = loop.addSignal(SIGHUP, [&] {
+        notify("RELOADING=1");
+        daemon.reload();
+        notify("READY=1");
+    });
+    if (config.watchdog) loop.enableWatchdog();
+    const int rc = loop.run();
+    notify("STOPPING=1");
+    return rc;
 }
 
 }  // namespace
 
 int main(int argc, char** argv) {
     keystone::daemon::ReplayOptions replay;
-    replay.tracePath = "-";
+    std::string configPath, socket, trace, checkConfig;
+    bool listCameras = false;
     for (int i = 1; i < argc; ++i) {
         const std::string arg = argv[i];
         auto value = [&]() -> std::string {
@@ -33,8 +85,12 @@ int main(int argc, char** argv) {
             return argv[++i];
         };
         if (arg == "--replay") replay.sceneDir = value();
-        else if (arg == "--trace") replay.tracePath = value();
+        else if (arg == "--trace") trace = value();
         else if (arg == "--fixed-point") replay.scalar = keystone::vision::FilterScalar::Fixed;
+        else if (arg == "--config") configPath = value();
+        else if (arg == "--socket") socket = value();
+        else if (arg == "--check-config") checkConfig = value();
+        else if (arg == "--list-cameras") listCameras = true;
         else if (arg == "--help" || arg == "-h") {
             usage(stdout);
             return 0;
@@ -44,15 +100,39 @@ int main(int argc, char** argv) {
             return 2;
         }
     }
-    if (replay.sceneDir.empty()) {
-        usage(stderr);
-        return 2;
+    if (!checkConfig.empty()) {
+        try {
+            keystone::daemon::loadConfig(checkConfig);
+        } catch (const std::exception& e) {
+            std::fprintf(stderr, "keystoned: %s\n", e.what());
+            return 1;
+        }
+        std::printf("%s: ok\n", checkConfig.c_str());
+        return 0;
+    }
+    if (listCameras) {
+#ifdef KEYSTONE_HAVE_V4L2
+        for (const auto& d : keystone::drivers::listVideoDevices()) std::printf("%s\n", d.c_str());
+        return 0;
+#else
+        std::fprintf(stderr, "keystoned: built without V4L2\n");
+        return 1;
+#endif
     }
     // The pipeline is single-threaded by design; keep OpenCV from spreading
     // its per-frame work over threads the daemon does not own.
     cv::setNumThreads(1);
+    if (!replay.sceneDir.empty()) {
+        replay.tracePath = trace.empty() ? "-" : trace;
+        try {
+            return keystone::daemon::runReplay(replay);
+        } catch (const std::exception& e) {
+            std::fprintf(stderr, "keystoned: %s\n", e.what());
+            return 1;
+        }
+    }
     try {
-        return keystone::daemon::runReplay(replay);
+        return runDaemon(configPath.empty() ? kDefaultConfig : configPath, socket, trace);
     } catch (const std::exception& e) {
         std::fprintf(stderr, "keystoned: %s\n", e.what());
         return 1;

@@ -29,3 +29,26 @@ foreach(script ${cli_tests})
   add_test(NAME cli.${stem} COMMAND sh ${script} ${CMAKE_BINARY_DIR}/bin)
   set_tests_properties(cli.${stem} PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300)
 endforeach()
+
+# The integration tests of test_daemon start the real keystoned and drive it
+# with keystonectl-like clients.
+if(TARGET test_daemon)
+  add_dependencies(test_daemon keystoned keystonectl)
+endif()
+
+# libFuzzer target for the control request parser: clang only (libFuzzer
+# ships with it), run for 20 s from the seed corpus.
+if(CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+  add_executable(request_fuzz ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/request_fuzz.cpp)
+  target_compile_options(request_fuzz PRIVATE -fsanitize=fuzzer,address,undefined)
+  target_link_options(request_fuzz PRIVATE -fsanitize=fuzzer,address,undefined)
+  target_link_libraries(request_fuzz PRIVATE keystone_options nlohmann_json::nlohmann_json)
+  target_sources(request_fuzz PRIVATE ${PROJECT_SOURCE_DIR}/daemon/protocol.cpp)
+  # New inputs go to the first (build) corpus directory; the seeds in the
+  # source tree are only read.
+  file(MAKE_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR}/fuzz-corpus)
+  add_test(NAME fuzz.request COMMAND request_fuzz -max_total_time=20 -max_len=70000
+    -artifact_prefix=${CMAKE_CURRENT_BINARY_DIR}/ ${CMAKE_CURRENT_BINARY_DIR}/fuzz-corpus
+    ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/corpus)
+  set_tests_properties(fuzz.request PROPERTIES TIMEOUT 120)
+endif()

@@ -5,3 +5,9 @@ target_link_libraries(keystone-tool PRIVATE keystone_drivers keystone_sim keysto
 if(TARGET keystone_gl)
   target_link_libraries(keystone-tool PRIVATE keystone_gl)
 endif()
+
+# keystonectl: the control client of keystoned's socket.
+include(GNUInstallDirs)
+add_executable(keystonectl ${CMAKE_CURRENT_SOURCE_DIR}/keystonectl/main.cpp)
+target_link_libraries(keystonectl PRIVATE keystone_options nlohmann_json::nlohmann_json)
+install(TARGETS keystonectl RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

@@ -1,0 +1,87 @@
+// keystoned's configuration file (TOML): what camera, display and content
+// to use, where the socket and the state live. Every key has a default, so
+// an empty file is a valid configuration of the simulated rig.
+#pragma once
+
+#include <cstdint>
+#include <stdexcept>
+#include <string>
+
+#include "daemon/protocol.hpp"
+#include "vision/planar/tracker.hpp"
+
+namespace keystone::daemon {
+
+// A bad configuration. what() reads "FILE:LINE: KEY: reason" (line and key
+// left out when unknown, e.g. a file that cannot be read).
+class ConfigError : public std::runtime_error {
+public:
+    ConfigError(std::string file, int line, std::string key, const std::string& reason);
+    const std::string& file() const { return file_; }
+    int line() const { return line_; }
+    const std::string& key() const { return key_; }
+
+private:
+    std::string file_;
+    int line_;
+    std::string key_;
+};
+
+enum class CameraKind { Sim, V4L2, Replay };
+enum class DisplayKind { Headless, SimProjector, Kms };
+const char* toString(CameraKind k);
+const char* toString(DisplayKind k);
+
+struct Config {
+    std::string path;  // the file it came from, for messages
+
+    // [daemon]
+    std::string stateDirectory;  // empty: $STATE_DIRECTORY, else /var/lib/keystoned
+    std::string socketPath;      // empty: $RUNTIME_DIRECTORY/control.sock, else /run/keystoned/control.sock
+    std::string controlGroup = "keystone";  // may send mutating commands (with root and our own user)
+    int maxClients = 16;
+    bool watchdog = true;
+
+    // [camera]
+    CameraKind camera = CameraKind::Sim;
+    std::string device = "/dev/video0";   // v4l2
+    std::string pixelFormat = "auto";     // v4l2: auto, yuyv or mjpeg
+    std::string replayDir;                // replay
+    int cameraWidth = 640;
+    int cameraHeight = 480;
+    double frameRate = 30;
+    std::string calibration = "calibration.yml";  // relative to the state directory
+
+    // [sim]
+    std::string scenario = "still";
+    int simFrames = 0;  // 0: the scenario's own length
+    bool simLoop = true;
+    double simNoise = 2.0;
+    uint64_t simSeed = 1;
+
+    // [display]
+    DisplayKind display = DisplayKind::Headless;
+
+    // [content]
+    ContentSpec content{ContentKind::Pattern, "checkerboard"};
+    int contentWidth = 1280;
+    int contentHeight = 720;
+    int greenFramePx = 12;
+
+    // [tracker]
+    vision::FilterScalar filter = vision::FilterScalar::Float;
+};
+
+// Parses TOML text; `path` names the file in errors. Unknown tables and
+// keys are errors (a misspelt key silently ignored is worse).
+Config parseConfig(const std::string& text, const std::string& path);
+// Reads and parses a file. Throws ConfigError.
+Config loadConfig(const std::string& path);
+
+// The directories and files the configuration resolves to at run time.
+std::string stateDirectory(const Config& config);
+std::string socketPath(const Config& config);
+// `name` inside the state directory unless it is absolute.
+std::string statePath(const Config& config, const std::string& name);
+
+}  // namespace keystone::daemon

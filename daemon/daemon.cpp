@@ -1,0 +1,486 @@
+#include "daemon/daemon.hpp"
+
+#include <grp.h>
+#include <sys/epoll.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <iostream>
+#include <stdexcept>
+
+#include "daemon/trace.hpp"
+#include "drivers/calibration_store.hpp"
+#include "drivers/files.hpp"
+#include "drivers/replay_source.hpp"
+#include "sim/rig.hpp"
+#ifdef KEYSTONE_HAVE_V4L2
+#include "drivers/v4l2_source.hpp"
+#endif
+
+namespace keystone::daemon {
+
+namespace fs = std::filesystem;
+
+namespace {
+
+constexpr uint64_t kMaxReopenDelayMs = 8000;
+
+void logLine(const std::string& line) { std::fprintf(stderr, "keystoned: %s\n", line.c_str()); }
+
+std::optional<gid_t> resolveGroup(const std::string& name) {
+    if (name.empty()) return std::nullopt;
+    const group* g = ::getgrnam(name.c_str());
+    if (!g) {
+        logLine("control group '" + name + "' does not exist; only root and our own user may change settings");
+        return std::nullopt;
+    }
+    return g->gr_gid;
+}
+
+// A file the daemon cannot use is moved out of the way, not deleted (it
+// may be worth a look) and not left to fail again on every start.
+void setAside(const std::string& path, const std::string& why) {
+    const std::string corrupt = path + ".corrupt";
+    std::error_code ec;
+    fs::rename(path, corrupt, ec);
+    if (ec) logLine(why + "; could not set it aside as " + corrupt + ": " + ec.message());
+    else logLine(why + "; set aside as " + corrupt);
+}
+
+nlohmann::json planeJson(const vision::Plane& p) {
+    return {{"n", {p.n.x(), p.n.y(), p.n.z()}}, {"d", p.d}};
+}
+
+}  // namespace
+
+const char* toString(State s) {
+    switch (s) {
+        case State::Searching: return "searching";
+        case State::Tracking: return "tracking";
+        case State::Paused: return "paused";
+    }
+    return "?";
+}
+
+Daemon::Daemon(EventLoop& loop, Config config, DaemonOptions options)
+    : loop_(loop), config_(std::move(config)), options_(std::move(options)) {
+    {
+        std::error_code ec;
+        fs::create_directories(stateDirectory(config_), ec);
+        if (ec) logLine("Failed to create state directory " + stateDirectory(config_) + ": " + ec.message());
+    }
+    if (!options_.tracePath.empty()) {
+        if (options_.tracePath == "-") {
+            trace_ = &std::cout;
+        } else {
+            traceFile_.open(options_.tracePath, std::ios::out | std::ios::trunc);
+            if (!traceFile_) throw std::runtime_error("Failed to open " + options_.tracePath + " for writing");
+            trace_ = &traceFile_;
+        }
+    }
+    if (config_.display == DisplayKind::Kms)
+        throw std::runtime_error(config_.path +
+                                 ": display.kind: \"kms\" is not available in this build of keystoned "
+                                 "(use \"headless\" or \"sim-projector\")");
+
+    openSource();
+    setupCalibration();
+    if (sim_ && config_.display == DisplayKind::SimProjector) display_ = std::make_unique<SimProjectorDisplay>(*sim_);
+    else display_ = std::make_unique<HeadlessDisplay>();
+    content_ = std::make_unique<Content>(config_.content, config_.contentWidth, config_.contentHeight);
+    loadState();
+
+    ControlServerOptions so;
+    so.path = options_.socketPath.empty() ? socketPath(config_) : options_.socketPath;
+    so.maxClients = config_.maxClients;
+    so.controlGroup = resolveGroup(config_.controlGroup);
+    server_ = std::make_unique<ControlServer>(loop_, so, [this](const Request& r) { return handle(r); });
+
+    second_ = loop_.addTimer(loop_.now() + 1000000, [this](uint64_t) { onSecond(); });
+    secondStartUsec_ = loop_.now();
+    startPacing();
+    logLine("serving " + server_->path() + "; camera: " + (source_ ? source_->describe() : sourceProblem_) +
+            "; display: " + display_->describe());
+    publishStatus();
+}
+
+Daemon::~Daemon() {
+    if (recorder_) stopRecording("shutting down");
+}
+
+void Daemon::openSource() {
+    sim_ = nullptr;
+    switch (config_.camera) {
+        case CameraKind::Sim: {
+            drivers::SimSourceOptions o;
+            o.scenario = config_.scenario;
+            o.scenarioOptions.cameraWidth = config_.cameraWidth;
+            o.scenarioOptions.cameraHeight = config_.cameraHeight;
+            o.scenarioOptions.frames = config_.simFrames;
+            o.scenarioOptions.noiseSigma = config_.simNoise;
+            o.scenarioOptions.seed = config_.simSeed;
+            o.loop = config_.simLoop;
+            try {
+                auto s = std::make_unique<drivers::SimSource>(o);
+                sim_ = s.get();
+                source_ = std::move(s);
+            } catch (const std::invalid_argument& e) {
+                throw std::runtime_error(config_.path + ": sim.scenario: " + e.what());
+            }
+            break;
+        }
+        case CameraKind::Replay:
+            source_ = std::make_unique<drivers::ReplaySource>(config_.replayDir);
+            break;
+        case CameraKind::V4L2:
+#ifdef KEYSTONE_HAVE_V4L2
+            try {
+                drivers::V4l2Options o;
+                o.device = config_.device;
+                o.width = config_.cameraWidth;
+                o.height = config_.cameraHeight;
+                o.frameRate = config_.frameRate;
+                o.pixelFormat = config_.pixelFormat;
+                source_ = std::make_unique<drivers::V4l2Source>(o);
+                sourceProblem_.clear();
+                reopenDelayMs_ = 250;
+            } catch (const std::exception& e) {
+                // Not fatal: the camera may be plugged in later, and the
+                // socket keeps answering meanwhile.
+                if (sourceProblem_ != e.what()) logLine(std::string(e.what()) + "; retrying");
+                sourceProblem_ = e.what();
+                source_.reset();
+            }
+#else
+            throw std::runtime_error(config_.path + ": camera.source: \"v4l2\" is not built in (KEYSTONE_V4L2=OFF)");
+#endif
+            break;
+    }
+}
+
+void Daemon::setupCalibration() {
+    const std::string path = statePath(config_, config_.calibration);
+    std::optional<vision::ProCamPair> fromFile;
+    std::error_code ec;
+    if (fs::exists(path, ec)) {
+        try {
+            fromFile = drivers::loadCalibrationFile(path);
+        } catch (const std::exception& e) {
+            calibrationProblem_ = e.what();
+            setAside(path, std::string("bad calibration: ") + e.what());
+        }
+    }
+    if (sim_) {
+        const vision::ProCamPair& rig = sim_->calibration();
+        if (fromFile && fromFile->camera.width == rig.camera.width && fromFile->camera.height == rig.camera.height &&
+            fromFile->projector.width == rig.projector.width && fromFile->projector.height == rig.projector.height) {
+            pair_ = fromFile;
+        } else {
+            // The simulated rig knows its own calibration: store it so the
+            // state directory looks as it does on a calibrated board.
+            pair_ = rig;
+            try {
+                drivers::saveCalibrationFile(path, rig);
+            } catch (const std::exception& e) {
+                logLine(e.what());
+            }
+        }
+    } else if (auto* replay = dynamic_cast<drivers::ReplaySource*>(source_.get())) {
+        pair_ = replay->calibration();
+        config_.greenFramePx = replay->scene().greenFramePx;
+    } else {
+        pair_ = fromFile;
+        if (!pair_ && calibrationProblem_.empty())
+            calibrationProblem_ = "no calibration file " + path + "; projecting without correction";
+    }
+    if (pair_) {
+        vision::TrackerConfig tc;
+        tc.greenFramePx = config_.greenFramePx;
+        tc.contentWidth = config_.contentWidth;
+        tc.contentHeight = config_.contentHeight;
+        tc.scalar = config_.filter;
+        tracker_ = std::make_unique<vision::PlanarTracker>(*pair_, tc);
+    } else {
+        logLine(calibrationProblem_);
+    }
+}
+
+void Daemon::loadState() {
+    const std::string path = statePath(config_, "state.json");
+    std::error_code ec;
+    if (!fs::exists(path, ec)) return;
+    try {
+        const auto j = nlohmann::json::parse(drivers::readFile(path));
+        paused_ = j.value("paused", false);
+        if (const auto it = j.find("content"); it != j.end()) {
+            const std::string kind = it->at("kind").get<std::string>();
+            ContentSpec spec;
+            spec.value = it->at("value").get<std::string>();
+            if (kind == "pattern") spec.kind = ContentKind::Pattern;
+            else if (kind == "image") spec.kind = ContentKind::Image;
+            else if (kind == "video") spec.kind = ContentKind::Video;
+            else throw std::runtime_error("content.kind: unknown '" + kind + "'");
+            try {
+                content_ = std::make_unique<Content>(spec, config_.contentWidth, config_.contentHeight);
+            } catch (const std::exception& e) {
+                logLine(std::string("saved content unusable, keeping the configured one: ") + e.what());
+            }
+        }
+        if (paused_) state_ = State::Paused;
+    } catch (const std::exception& e) {
+        setAside(path, "bad state file " + path + ": " + e.what());
+    }
+}
+
+void Daemon::saveState() {
+    const nlohmann::json j = {
+        {"paused", paused_},
+        {"content", {{"kind", toString(content_->spec().kind)}, {"value", content_->spec().value}}},
+    };
+    try {
+        drivers::writeFileAtomic(statePath(config_, "state.json"), j.dump(2) + "\n");
+    } catch (const std::exception& e) {
+        logLine(e.what());
+    }
+}
+
+void Daemon::startPacing() {
+    const double rate = config_.camera == CameraKind::Replay
+                            ? dynamic_cast<drivers::ReplaySource&>(*source_).scene().frameRate
+                            : config_.frameRate;
+    periodUsec_ = static_cast<uint64_t>(1e6 / rate);
+    if (!source_) {
+        // Camera absent: READY now so systemd does not time the start out;
+        // STATUS= says what is missing.
+        if (!ready_) {
+            ready_ = true;
+            notify("READY=1");
+        }
+        reopen_ = loop_.addTimer(loop_.now() + reopenDelayMs_ * 1000, [this](uint64_t) { onReopen(); });
+        return;
+    }
+    if (source_->pollFd() >= 0) {
+        io_ = loop_.addIo(source_->pollFd(), EPOLLIN, [this](uint32_t revents) { onReadable(revents); });
+    } else {
+        deadlineUsec_ = loop_.now();
+        tick_ = loop_.addTimer(deadlineUsec_, [this](uint64_t) { onTick(); });
+    }
+}
+
+void Daemon::onTick() {
+    drivers::Frame frame;
+    bool have = false;
+    try {
+        have = source_->next(&frame);
+    } catch (const std::exception& e) {
+        logLine(e.what());
+        sourceProblem_ = e.what();
+    }
+    if (!have) {
+        if (!sourceEnded_) logLine(source_->describe() + ": no more frames");
+        sourceEnded_ = true;
+        publishStatus();
+        return;
+    }
+    processFrame(frame);
+    // Next deadline one period on; ticks that passed while this frame was
+    // being processed are dropped (the simulated world moves on by as many
+    // frames), so the pipeline never runs behind a queue.
+    const uint64_t now = loop_.now();
+    deadlineUsec_ += periodUsec_;
+    if (now >= deadlineUsec_) {
+        const uint64_t missed = (now - deadlineUsec_) / periodUsec_ + 1;
+        framesDropped_ += missed;
+        if (sim_) sim_->skip(missed);
+        deadlineUsec_ += missed * periodUsec_;
+    }
+    tick_.setTime(deadlineUsec_);
+    tick_.oneshot();
+}
+
+void Daemon::onReadable(uint32_t revents) {
+    if (revents & (EPOLLERR | EPOLLHUP)) {
+        sourceLost(source_->describe() + ": device error or hang-up");
+        return;
+    }
+    drivers::Frame frame;
+    try {
+        if (!source_->next(&frame)) {
+            sourceLost(source_->describe() + ": stream ended");
+            return;
+        }
+    } catch (const std::exception& e) {
+        sourceLost(e.what());
+        return;
+    }
+#ifdef KEYSTONE_HAVE_V4L2
+    if (auto* v = dynamic_cast<drivers::V4l2Source*>(source_.get())) framesDropped_ = v->dropped();
+#endif
+    if (!frame.image.empty()) processFrame(frame);
+}
+
+void Daemon::sourceLost(const std::string& why) {
+    logLine(why + "; reopening");
+    sourceProblem_ = why;
+    // The io source is running this callback: only stop it here, the reopen
+    // timer tears it down.
+    io_.disable();
+    reopen_ = loop_.addTimer(loop_.now() + reopenDelayMs_ * 1000, [this](uint64_t) { onReopen(); });
+    publishStatus();
+}
+
+void Daemon::onReopen() {
+    io_.reset();
+    source_.reset();
+    openSource();
+    if (source_) {
+        logLine("camera back: " + source_->describe());
+        startPacing();
+        publishStatus();
+        return;
+    }
+    // Back-off: a camera that stays away costs a try every few seconds,
+    // not a busy loop of failing opens.
+    reopenDelayMs_ = std::min(kMaxReopenDelayMs, reopenDelayMs_ * 2);
+    reopen_.setTime(loop_.now() + reopenDelayMs_ * 1000);
+    reopen_.oneshot();
+}
+
+void Daemon::processFrame(const drivers::Frame& frame) {
+    const auto start = std::chrono::steady_clock::now();
+    lastCamera_ = frame.image;
+    if (recorder_) {
+        try {
+            recorder_->addFrame(frame.image);
+        } catch (const std::exception& e) {
+            stopRecording(e.what());
+        }
+    }
+    vision::TrackResult result;
+    bool ran = false;
+    if (!paused_ && tracker_) {
+        const auto& cam = pair_->camera;
+        if (frame.image.cols == cam.width && frame.image.rows == cam.height && frame.image.type() == CV_8UC3) {
+            result = tracker_->process(frame.image, frame.timestamp);
+            ran = true;
+            frameSizeProblem_.clear();
+        } else if (frameSizeProblem_.empty()) {
+            frameSizeProblem_ = "camera frames are " + std::to_string(frame.image.cols) + "x" +
+                                std::to_string(frame.image.rows) + ", the calibration is for " +
+                                std::to_string(cam.width) + "x" + std::to_string(cam.height);
+            logLine(frameSizeProblem_);
+        }
+    }
+    const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+    const bool tracking = ran && result.state == vision::TrackState::Tracking && result.plane && result.correction;
+    if (tracking) {
+        prewarp_ = result.correction->prewarp;
+        plane_ = *result.plane;
+        H_cam_proj_ = result.H_cam_proj;
+    }
+    setState(paused_ ? State::Paused : tracking ? State::Tracking : State::Searching);
+
+    if (pair_) {
+        lastOutput_ = sim::composeProjectorImage(content_->frame(), pair_->projector.width, pair_->projector.height,
+                                                 config_.greenFramePx, prewarp_);
+        display_->show(lastOutput_);
+    }
+    if (trace_) {
+        if (!ran) result = vision::TrackResult{};
+        *trace_ << traceLine(frame.sequence, toString(state_), result, config_.contentWidth, config_.contentHeight, ms)
+                       .dump()
+                << '\n';
+        trace_->flush();
+    }
+    lastMs_ = ms;
+    ++framesProcessed_;
+    ++framesThisSecond_;
+    if (!ready_) {
+        ready_ = true;
+        notify("READY=1");
+        publishStatus();
+    }
+}
+
+void Daemon::onSecond() {
+    const uint64_t now = loop_.now();
+    const double seconds = static_cast<double>(now - secondStartUsec_) / 1e6;
+    frameRate_ = seconds > 0 ? static_cast<double>(framesThisSecond_) / seconds : 0;
+    framesThisSecond_ = 0;
+    secondStartUsec_ = now;
+    server_->broadcast({{"event", "stats"},
+                        {"state", toString(state_)},
+                        {"frame_rate", frameRate_},
+                        {"frames_processed", framesProcessed_},
+                        {"frames_dropped", framesDropped_},
+                        {"ms", lastMs_},
+                        {"clients", server_->clientCount()}});
+    publishStatus();
+    second_.setTime(now + 1000000);
+    second_.oneshot();
+}
+
+void Daemon::setState(State s) {
+    if (s == state_) return;
+    state_ = s;
+    nlohmann::json event = {{"event", "state"}, {"state", toString(s)}, {"frame", framesProcessed_}};
+    if (s == State::Tracking && plane_ && prewarp_) {
+        event["plane"] = planeJson(*plane_);
+        event["prewarp"] = toJson(*prewarp_);
+    }
+    if (server_) server_->broadcast(event);
+    publishStatus();
+}
+
+void Daemon::publishStatus() {
+    char fps[32];
+    std::snprintf(fps, sizeof fps, "%.1f", frameRate_);
+    std::string s = "STATUS=";
+    if (!source_) s += "waiting for camera: " + sourceProblem_;
+    else if (sourceEnded_) s += std::string(toString(state_)) + ", source ended";
+    else s += std::string(toString(state_)) + ", " + fps + " fps, " + std::to_string(framesProcessed_) + " frames";
+    if (!pair_) s += ", uncalibrated";
+    if (recorder_) s += ", recording";
+    notify(s);
+}
+
+void Daemon::reload() {
+    Config next;
+    try {
+        next = loadConfig(options_.configPath);
+    } catch (const std::exception& e) {
+        logLine(std::string("reload failed, keeping the running configuration: ") + e.what());
+        return;
+    }
+    // What a restart would need is reported and left as it runs.
+    const bool restartNeeded =
+        next.camera != config_.camera || next.device != config_.device || next.pixelFormat != config_.pixelFormat ||
+        next.replayDir != config_.replayDir || next.cameraWidth != config_.cameraWidth ||
+        next.cameraHeight != config_.cameraHeight || next.calibration != config_.calibration ||
+        next.scenario != config_.scenario || next.simFrames != config_.simFrames || next.simLoop != config_.simLoop ||
+        next.simNoise != config_.simNoise || next.simSeed != config_.simSeed || next.display != config_.display ||
+        next.contentWidth != config_.contentWidth || next.contentHeight != config_.contentHeight ||
+        next.greenFramePx != config_.greenFramePx || next.filter != config_.filter ||
+        next.stateDirectory != config_.stateDirectory || next.socketPath != config_.socketPath;
+    if (restartNeeded) logLine("reload: camera, display, content size, tracker, state and socket settings take effect on restart");
+    if (next.content != config_.content) {
+        try {
+            content_ = std::make_unique<Content>(next.content, config_.contentWidth, config_.contentHeight);
+            saveState();
+        } catch (const std::exception& e) {
+            logLine(std::string("reload: content: ") + e.what());
+        }
+    }
+    config_.content = next.content;
+    config_.controlGroup = next.controlGroup;
+    config_.maxClients = next.maxClients;
+    config_.frameRate = next.frameRate;
+    server_->setControlGroup(resolveGroup(config_.controlGroup));
+    server_->setMaxClients(config_.maxClients);
+    if (config_.camera != CameraKind::Replay) periodUsec_ = static_cast<uint64_t>(1e6 / config_.frameRate);
+    logLine("configuration reloaded from " + options_.configPath);
+}
+
+}  // namespace keystone::daemon

@@ -1,0 +1,186 @@
+#include "daemon/protocol.hpp"
+
+#include <array>
+#include <initializer_list>
+
+namespace keystone::daemon {
+
+namespace {
+
+using nlohmann::json;
+
+// Deeper nesting than any request needs is refused before the JSON parser
+// sees it, so hostile input cannot make the parser or the value's destructor
+// do unbounded work.
+constexpr int kMaxDepth = 16;
+
+bool nestingWithin(std::string_view text, int maxDepth) {
+    int depth = 0;
+    bool inString = false;
+    bool escaped = false;
+    for (const char c : text) {
+        if (inString) {
+            if (escaped) escaped = false;
+            else if (c == '\\') escaped = true;
+            else if (c == '"') inString = false;
+            continue;
+        }
+        if (c == '"') inString = true;
+        else if (c == '[' || c == '{') {
+            if (++depth > maxDepth) return false;
+        } else if (c == ']' || c == '}') {
+            --depth;
+        }
+    }
+    return true;
+}
+
+struct CommandName {
+    const char* name;
+    Command command;
+};
+
+constexpr std::array<CommandName, 8> kCommands{{
+    {"status", Command::Status},
+    {"pause", Command::Pause},
+    {"resume", Command::Resume},
+    {"recalibrate", Command::Recalibrate},
+    {"content", Command::Content},
+    {"snapshot", Command::Snapshot},
+    {"record", Command::Record},
+    {"subscribe", Command::Subscribe},
+}};
+
+ProtocolError bad(std::string message) { return {errc::kBadRequest, std::move(message)}; }
+
+// The keys `cmd` allows besides "cmd" and "id"; any other key is an error.
+std::optional<ProtocolError> onlyKeys(const json& j, const std::string& cmd,
+                                      std::initializer_list<const char*> allowed) {
+    for (auto it = j.begin(); it != j.end(); ++it) {
+        const std::string& key = it.key();
+        if (key == "cmd" || key == "id") continue;
+        bool ok = false;
+        for (const char* a : allowed) ok = ok || key == a;
+        if (!ok) return bad("'" + cmd + "' does not take '" + key + "'");
+    }
+    return std::nullopt;
+}
+
+std::optional<ProtocolError> nonEmptyString(const json& j, const char* key, std::string* out) {
+    const auto it = j.find(key);
+    if (it == j.end()) return bad(std::string("missing '") + key + "'");
+    if (!it->is_string()) return bad(std::string("'") + key + "' must be a string");
+    *out = it->get<std::string>();
+    if (out->empty()) return bad(std::string("'") + key + "' must not be empty");
+    if (out->find('\0') != std::string::npos) return bad(std::string("'") + key + "' contains a NUL byte");
+    return std::nullopt;
+}
+
+}  // namespace
+
+const char* toString(Command c) {
+    for (const auto& entry : kCommands)
+        if (entry.command == c) return entry.name;
+    return "?";
+}
+
+bool isMutating(Command c) { return c != Command::Status && c != Command::Subscribe; }
+
+const char* toString(ContentKind k) {
+    switch (k) {
+        case ContentKind::Pattern: return "pattern";
+        case ContentKind::Image: return "image";
+        case ContentKind::Video: return "video";
+    }
+    return "?";
+}
+
+ParseResult parseRequest(std::string_view line) {
+    if (line.size() > kMaxLineBytes) return ProtocolError{errc::kLineTooLong, "line longer than 65536 bytes"};
+    if (!nestingWithin(line, kMaxDepth)) return bad("JSON nested too deeply");
+    const json j = json::parse(line.begin(), line.end(), nullptr, /*allow_exceptions=*/false);
+    if (j.is_discarded()) return bad("not valid JSON");
+    if (!j.is_object()) return bad("request must be a JSON object");
+    const auto cmdIt = j.find("cmd");
+    if (cmdIt == j.end()) return bad("missing 'cmd'");
+    if (!cmdIt->is_string()) return bad("'cmd' must be a string");
+    const std::string cmd = cmdIt->get<std::string>();
+
+    Request request;
+    bool known = false;
+    for (const auto& entry : kCommands) {
+        if (cmd == entry.name) {
+            request.command = entry.command;
+            known = true;
+        }
+    }
+    if (!known) {
+        // The echo is bounded so an error reply stays small whatever was sent.
+        const std::string shown = cmd.size() > 64 ? cmd.substr(0, 64) + "..." : cmd;
+        return ProtocolError{errc::kUnknownCommand, "unknown command '" + shown + "'"};
+    }
+    if (const auto it = j.find("id"); it != j.end()) {
+        if (!it->is_number() && !it->is_string()) return bad("'id' must be a number or a string");
+        if (it->is_string() && it->get_ref<const std::string&>().size() > 256) return bad("'id' longer than 256 bytes");
+        request.id = *it;
+    }
+
+    switch (request.command) {
+        case Command::Status:
+        case Command::Pause:
+        case Command::Resume:
+        case Command::Recalibrate:
+        case Command::Subscribe:
+            if (auto e = onlyKeys(j, cmd, {})) return *e;
+            break;
+        case Command::Content: {
+            if (auto e = onlyKeys(j, cmd, {"pattern", "image", "video"})) return *e;
+            int given = 0;
+            for (const auto kind : {ContentKind::Pattern, ContentKind::Image, ContentKind::Video}) {
+                if (!j.contains(toString(kind))) continue;
+                ++given;
+                request.content.kind = kind;
+                if (auto e = nonEmptyString(j, toString(kind), &request.content.value)) return *e;
+            }
+            if (given != 1) return bad("'content' takes exactly one of 'pattern', 'image', 'video'");
+            break;
+        }
+        case Command::Snapshot:
+            if (auto e = onlyKeys(j, cmd, {"dir"})) return *e;
+            if (auto e = nonEmptyString(j, "dir", &request.dir)) return *e;
+            break;
+        case Command::Record: {
+            if (auto e = onlyKeys(j, cmd, {"action", "dir"})) return *e;
+            std::string action;
+            if (auto e = nonEmptyString(j, "action", &action)) return *e;
+            if (action == "start") {
+                request.recordStart = true;
+                if (auto e = nonEmptyString(j, "dir", &request.dir)) return *e;
+            } else if (action == "stop") {
+                if (j.contains("dir")) return bad("'record' 'stop' does not take 'dir'");
+            } else {
+                return bad("'action' must be 'start' or 'stop'");
+            }
+            break;
+        }
+    }
+    return request;
+}
+
+nlohmann::json okReply(nlohmann::json fields) {
+    json j = json::object();
+    j["ok"] = true;
+    if (fields.is_object())
+        for (auto it = fields.begin(); it != fields.end(); ++it) j[it.key()] = std::move(it.value());
+    return j;
+}
+
+nlohmann::json errorReply(const std::string& code, const std::string& message) {
+    return json{{"ok", false}, {"error", {{"code", code}, {"message", message}}}};
+}
+
+std::string toLine(const nlohmann::json& j) {
+    return j.dump(-1, ' ', false, json::error_handler_t::replace) + '\n';
+}
+
+}  // namespace keystone::daemon

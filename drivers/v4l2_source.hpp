@@ -1,0 +1,75 @@
+// A V4L2 capture device as a FrameSource: mmap streaming (REQBUFS, QBUF,
+// DQBUF, STREAMON), YUYV or MJPEG converted to BGR with OpenCV. The device
+// fd is non-blocking and pollable; the daemon reads a frame when it becomes
+// readable.
+#pragma once
+
+#include <memory>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "drivers/frame_source.hpp"
+#include "drivers/unique_fd.hpp"
+
+namespace keystone::drivers {
+
+struct V4l2Options {
+    std::string device = "/dev/video0";
+    int width = 640;
+    int height = 480;
+    double frameRate = 30;
+    std::string pixelFormat = "auto";  // auto (YUYV, else MJPEG), yuyv, mjpeg
+    int buffers = 4;
+};
+
+// The device went away (unplugged: ENODEV, or a hang-up on its fd). The
+// daemon drops the source and opens it again later.
+class DeviceLost : public std::runtime_error {
+public:
+    using std::runtime_error::runtime_error;
+};
+
+class V4l2Source final : public FrameSource {
+public:
+    // Opens and starts streaming. Throws std::runtime_error (DeviceLost when
+    // the device node is missing) naming the device and strerror, e.g.
+    // "Failed to open /dev/video0: No such file or directory".
+    explicit V4l2Source(const V4l2Options& options);
+    ~V4l2Source() override;
+
+    std::string describe() const override;
+    int pollFd() const override { return fd_.get(); }
+    // Takes every buffer the driver has filled, converts only the newest and
+    // gives the older ones straight back: a late frame is dropped, not
+    // queued. On a spurious wake-up (nothing filled) it returns true with an
+    // empty image. Throws DeviceLost on ENODEV, std::runtime_error otherwise.
+    bool next(Frame* frame) override;
+
+    int width() const { return width_; }
+    int height() const { return height_; }
+    // Frames the driver had filled that were dropped for a newer one.
+    uint64_t dropped() const { return dropped_; }
+
+private:
+    struct Mapping;
+    void negotiate(const V4l2Options& options);
+    void startStreaming(int count);
+    [[noreturn]] void fail(const char* what, int err) const;
+
+    std::string device_;
+    UniqueFd fd_;
+    std::vector<std::unique_ptr<Mapping>> buffers_;
+    uint32_t fourcc_ = 0;
+    int width_ = 0;
+    int height_ = 0;
+    int bytesPerLine_ = 0;
+    bool streaming_ = false;
+    uint64_t sequence_ = 0;
+    uint64_t dropped_ = 0;
+};
+
+// The /dev/video* nodes present, sorted; empty when there are none.
+std::vector<std::string> listVideoDevices();
+
+}  // namespace keystone::drivers
