@@ -6,6 +6,7 @@ namespace keystone::tool {
 
 int runSim(int argc, char** argv);
 int runDemo(int argc, char** argv);
+int runEvaluate(int argc, char** argv);
 int runWarp(int argc, char** argv);
 
 }  // namespace keystone::tool

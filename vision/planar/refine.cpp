@@ -27,6 +27,7 @@ EdgeRefiner::EdgeRefiner(const ProCamPair& pair, RefineConfig config) : pair_(pa
         }
     }
     for (int v = 0; v < 256; ++v) linear_[v] = static_cast<float>(std::pow(v / 255.0, config.gamma));
+    ratioFloor_ = static_cast<float>(config.ratioFloor);
     observations_.reserve(samples_.size());
 }
 
@@ -37,7 +38,7 @@ double EdgeRefiner::linearChroma(const cv::Mat& bgr, double x, double y) const {
     const double fx = x - x0, fy = y - y0;
     auto chroma = [&](int xx, int yy) {
         const uint8_t* p = bgr.ptr<uint8_t>(yy) + 3 * xx;
-        return static_cast<double>(linear_[p[1]] - std::max(linear_[p[0]], linear_[p[2]]));
+        return static_cast<double>(linear_[p[1]] / (0.5f * (linear_[p[0]] + linear_[p[2]]) + ratioFloor_));
     };
     return (1 - fy) * ((1 - fx) * chroma(x0, y0) + fx * chroma(x0 + 1, y0)) +
            fy * ((1 - fx) * chroma(x0, y0 + 1) + fx * chroma(x0 + 1, y0 + 1));

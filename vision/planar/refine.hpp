@@ -3,11 +3,19 @@
 //
 // For sample points along each side of the projector image, the current
 // plane predicts where the side crosses the camera image. Along the side's
-// normal there, the green chroma profile is read in linear light and the
-// edge is placed where it crosses halfway between the green border's level
-// and the wall's: under any symmetric blur (projector defocus, camera optics)
-// that is where the step is, which the point of steepest 8-bit gradient is
-// not once gamma has bent the profile. The observed points are undistorted,
+// normal there, a green profile is read in linear light and the edge is
+// placed where it crosses halfway between the green border's level and the
+// wall's: under any symmetric blur (projector defocus, camera optics) that
+// is where the step is, which the point of steepest 8-bit gradient is not
+// once gamma has bent the profile.
+//
+// The profile is the ratio G / ((R + B) / 2) in linear light. The green
+// frame adds light to G only, so with wall albedo a and ambient light e,
+// G = a_G (e + P) and R = a_R e, B = a_B e: on a grey wall the ratio is
+// (e + P) / e whatever a is. A dark door casing or picture frame running
+// under the border - an albedo edge the green difference G - max(R, B)
+// would see as part of the step - vanishes from it. `ratioFloor` keeps the
+// ratio finite in a dark room. The observed points are undistorted,
 // and (p, q, w) are fitted by Gauss-Newton with Huber weights so that each
 // lies on the image of its side: the side of the projector image is a line
 // l_p, whose image in undistorted camera pixels is l_c = H_cam_proj^-T l_p,
@@ -27,7 +35,8 @@ struct RefineConfig {
     int pointsPerSide = 48;
     double searchPx = 6.0;       // first pass: how far along the normal to look, camera px
     double finalSearchPx = 2.0;  // second pass, around the first pass's fit
-    double minStep = 0.05;       // linear-light chroma step an edge needs (0..1)
+    double minStep = 0.5;        // step of the green ratio an edge needs
+    double ratioFloor = 0.004;   // added to the ratio's denominator, linear light
     double maxPlateauVariation = 0.3;  // of the step, on either side of the edge
     double gamma = 2.2;          // camera transfer curve
     double huberPx = 0.4;
@@ -72,6 +81,7 @@ private:
     std::vector<Observation> observations_;
     std::vector<double> profile_;
     float linear_[256];
+    float ratioFloor_ = 0.004f;
 };
 
 }  // namespace keystone::vision
