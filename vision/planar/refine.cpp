@@ -130,9 +130,9 @@ void EdgeRefiner::rejectOffLine() {
     // itself has an edge or a print under the border form clusters offset
     // by a few tenths of a pixel; in the joint plane fit they would tilt all
     // four sides a little, here they stand out against their own side. The
-    // consensus line comes from an exhaustive search over point pairs at
-    // least a quarter of the side apart (a few hundred candidates), the
-    // inlier band from the consensus residuals' median absolute deviation.
+    // consensus line comes from a search over point pairs at least a
+    // quarter of the side apart, the inlier band from the consensus
+    // residuals' median absolute deviation.
     std::vector<Observation> kept;
     kept.reserve(observations_.size());
     std::vector<Eigen::Vector2d> pts;
@@ -146,8 +146,11 @@ void EdgeRefiner::rejectOffLine() {
         const double band = 2 * config_.minOutlierCutPx;
         Eigen::Vector2d bestNormal = Eigen::Vector2d::UnitX();
         double bestOffset = 0, bestCost = 1e300;
-        for (size_t i = 0; i < n; ++i) {
-            for (size_t j = i + std::max<size_t>(1, n / 4); j < n; ++j) {
+        // Candidates from every stride-th point: a few hundred pairs whatever
+        // the number of points.
+        const size_t stride = std::max<size_t>(1, n / 24);
+        for (size_t i = 0; i < n; i += stride) {
+            for (size_t j = i + std::max<size_t>(1, n / 4); j < n; j += stride) {
                 const Eigen::Vector2d d = pts[j] - pts[i];
                 if (d.norm() < 1e-9) continue;
                 const Eigen::Vector2d nrm = Eigen::Vector2d(-d.y(), d.x()).normalized();

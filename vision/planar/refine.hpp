@@ -32,7 +32,7 @@
 namespace keystone::vision {
 
 struct RefineConfig {
-    int pointsPerSide = 48;
+    int pointsPerSide = 96;
     double searchPx = 6.0;       // first pass: how far along the normal to look, camera px
     double finalSearchPx = 2.0;  // second pass, around the first pass's fit
     double minStep = 0.5;        // step of the green ratio an edge needs

@@ -65,7 +65,7 @@ std::optional<PlaneState> PlanarTracker::search(const cv::Mat& bgr) {
     const Region3D region = recoverRegion(pair_, cam, proj);
     if (!(region.plane.n.z() > 0.2) || !(region.plane.d > 0)) return std::nullopt;
     const RefineResult refined = refiner_.refine(bgr, PlaneState::fromPlane(region.plane));
-    if (!refined.ok || refined.fraction < 0.5) return std::nullopt;
+    if (!refined.ok || refined.fraction < config_.minInlierFraction) return std::nullopt;
     return refined.state;
 }
 
