@@ -9,6 +9,7 @@
 
 #include "daemon/content.hpp"
 #include "drivers/files.hpp"
+#include "drivers/kms_choice.hpp"
 
 namespace keystone::daemon {
 
@@ -198,6 +199,21 @@ Config parseConfig(const std::string& text, const std::string& path) {
                                                                           {"sim-projector", DisplayKind::SimProjector},
                                                                           {"kms", DisplayKind::Kms}},
                                                                          &c.display))},
+                          {"renderer", r.string(&c.renderer, [](const std::string& v) {
+                               return v == "auto" || v == "gl" || v == "cpu" ? std::string()
+                                                                              : std::string("must be one of auto, gl, cpu");
+                           })},
+                          {"card", r.string(&c.displayCard, nonEmpty)},
+                          {"connector", r.string(&c.displayConnector, nonEmpty)},
+                          {"mode", r.string(&c.displayMode, [](const std::string& v) {
+                               return drivers::kms::parseModeRequest(v)
+                                          ? std::string()
+                                          : std::string("must be WIDTHxHEIGHT or WIDTHxHEIGHT@HZ, e.g. \"1920x1080@60\"");
+                           })},
+                          {"plane", r.string(&c.displayPlane, [](const std::string& v) {
+                               return v == "primary" || v == "overlay" ? std::string()
+                                                                       : std::string("must be one of primary, overlay");
+                           })},
                       });
     // [content]: at most one of pattern / image / video.
     int contentKeys = 0;
@@ -233,6 +249,11 @@ Config parseConfig(const std::string& text, const std::string& path) {
         const toml::node* n = root.at_path("display.kind").node();
         throw ConfigError(path, n ? lineOf(*n) : 0, "display.kind",
                           "\"sim-projector\" needs camera.source = \"sim\" (it feeds the simulated camera)");
+    }
+    if (c.display == DisplayKind::Kms && c.renderer == "cpu") {
+        const toml::node* n = root.at_path("display.renderer").node();
+        throw ConfigError(path, n ? lineOf(*n) : 0, "display.renderer",
+                          "\"cpu\" cannot drive display.kind = \"kms\" (it renders through EGL on GBM)");
     }
     return c;
 }

@@ -61,6 +61,11 @@ struct Config {
 
     // [display]
     DisplayKind display = DisplayKind::Headless;
+    std::string renderer = "auto";  // auto (GL, else CPU), gl, cpu; kms always renders with GL
+    std::string displayCard;        // kms: "card1" or "/dev/dri/card1"; empty: the first with a display
+    std::string displayConnector;   // kms: "HDMI-A-1"; empty: the first connected
+    std::string displayMode;        // kms: "1920x1080" or "1920x1080@60"; empty: the preferred mode
+    std::string displayPlane = "primary";  // kms: primary or overlay
 
     // [content]
     ContentSpec content{ContentKind::Pattern, "checkerboard"};

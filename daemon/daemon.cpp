@@ -80,15 +80,10 @@ Daemon::Daemon(EventLoop& loop, Config config, DaemonOptions options)
             trace_ = &traceFile_;
         }
     }
-    if (config_.display == DisplayKind::Kms)
-        throw std::runtime_error(config_.path +
-                                 ": display.kind: \"kms\" is not available in this build of keystoned "
-                                 "(use \"headless\" or \"sim-projector\")");
-
     openSource();
     setupCalibration();
-    if (sim_ && config_.display == DisplayKind::SimProjector) display_ = std::make_unique<SimProjectorDisplay>(*sim_);
-    else display_ = std::make_unique<HeadlessDisplay>();
+    display_ = makeDisplay(config_, loop_, sim_,
+                           pair_ ? cv::Size(pair_->projector.width, pair_->projector.height) : cv::Size());
     content_ = std::make_unique<Content>(config_.content, config_.contentWidth, config_.contentHeight);
     loadState();
 
@@ -382,11 +377,22 @@ void Daemon::processFrame(const drivers::Frame& frame) {
     }
     setState(paused_ ? State::Paused : tracking ? State::Tracking : State::Searching);
 
-    if (pair_) {
-        lastOutput_ = sim::composeProjectorImage(content_->frame(), pair_->projector.width, pair_->projector.height,
-                                                 config_.greenFramePx, prewarp_);
-        display_->show(lastOutput_);
+    // The output: the renderer of the display pre-warps the content. Without
+    // a correction yet (or without a calibration) the content is shown
+    // fitted inside the green frame, so the tracker has a frame to find.
+    ProjectorFrame out;
+    out.content = content_->frame();
+    if (out.content.data != shownContent_.data) {
+        // Holding the last frame keeps its buffer alive, so a new frame
+        // never reuses its address: a pointer change is a content change.
+        shownContent_ = out.content;
+        ++contentVersion_;
     }
+    out.contentVersion = contentVersion_;
+    out.prewarp = prewarp_;
+    if (pair_) out.projectorSize = cv::Size(pair_->projector.width, pair_->projector.height);
+    out.greenFramePx = config_.greenFramePx;
+    display_->show(out);
     if (trace_) {
         if (!ran) result = vision::TrackResult{};
         *trace_ << traceLine(frame.sequence, toString(state_), result, config_.contentWidth, config_.contentHeight, ms)
@@ -461,6 +467,9 @@ void Daemon::reload() {
         next.cameraHeight != config_.cameraHeight || next.calibration != config_.calibration ||
         next.scenario != config_.scenario || next.simFrames != config_.simFrames || next.simLoop != config_.simLoop ||
         next.simNoise != config_.simNoise || next.simSeed != config_.simSeed || next.display != config_.display ||
+        next.renderer != config_.renderer || next.displayCard != config_.displayCard ||
+        next.displayConnector != config_.displayConnector || next.displayMode != config_.displayMode ||
+        next.displayPlane != config_.displayPlane ||
         next.contentWidth != config_.contentWidth || next.contentHeight != config_.contentHeight ||
         next.greenFramePx != config_.greenFramePx || next.filter != config_.filter ||
         next.stateDirectory != config_.stateDirectory || next.socketPath != config_.socketPath;

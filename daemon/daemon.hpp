@@ -112,7 +112,8 @@ private:
     std::optional<vision::Plane> plane_;
     Eigen::Matrix3d H_cam_proj_ = Eigen::Matrix3d::Identity();
     cv::Mat lastCamera_;
-    cv::Mat lastOutput_;
+    cv::Mat shownContent_;         // the content frame last handed to the display
+    uint64_t contentVersion_ = 0;  // bumped whenever that frame changes
 
     uint64_t framesProcessed_ = 0;
     uint64_t framesDropped_ = 0;

@@ -104,13 +104,14 @@ nlohmann::json Daemon::setContent(const ContentSpec& spec) {
 
 nlohmann::json Daemon::snapshot(const std::string& dir) {
     if (lastCamera_.empty()) return errorReply(errc::kFailed, "no camera frame yet");
+    const cv::Mat output = display_->snapshot();
     try {
-        writeSnapshot(dir, lastCamera_, lastOutput_);
+        writeSnapshot(dir, lastCamera_, output);
     } catch (const std::exception& e) {
         return errorReply(errc::kFailed, e.what());
     }
     nlohmann::json files = {dir + "/camera.png"};
-    if (!lastOutput_.empty()) files.push_back(dir + "/output.png");
+    if (!output.empty()) files.push_back(dir + "/output.png");
     return okReply({{"dir", dir}, {"files", files}, {"frame", framesProcessed_}});
 }
 

@@ -1,9 +1,240 @@
 #include "daemon/display.hpp"
 
+#include <sys/epoll.h>
+
+#include <algorithm>
+#include <cstdio>
+#include <stdexcept>
+
+#include "daemon/config.hpp"
+#include "daemon/event_loop.hpp"
 #include "drivers/sim_source.hpp"
+#ifdef KEYSTONE_HAVE_KMS
+#include "drivers/kms_display.hpp"
+#endif
 
 namespace keystone::daemon {
 
-void SimProjectorDisplay::show(const cv::Mat& projectorImage) { source_.setProjectorImage(projectorImage); }
+namespace {
+
+void logLine(const std::string& line) { std::fprintf(stderr, "keystoned: %s\n", line.c_str()); }
+
+constexpr uint64_t kNothingUploaded = ~uint64_t{0};
+
+}  // namespace
+
+Eigen::Matrix3d outputHomography(const ProjectorFrame& frame, cv::Size out) {
+    Eigen::Matrix3d H;
+    if (frame.prewarp) {
+        H = *frame.prewarp;
+        if (!frame.projectorSize.empty() && frame.projectorSize != out) {
+            // Pixel centres at integers: pixel edges -1/2 and W - 1/2 map to
+            // -1/2 and W' - 1/2, so x' + 1/2 = s (x + 1/2).
+            const double sx = static_cast<double>(out.width) / frame.projectorSize.width;
+            const double sy = static_cast<double>(out.height) / frame.projectorSize.height;
+            Eigen::Matrix3d S;
+            S << sx, 0, 0.5 * sx - 0.5, 0, sy, 0.5 * sy - 0.5, 0, 0, 1;
+            H = S * H;
+        }
+        return H;
+    }
+    // The largest aspect-preserving fit inside the frame, centred (as
+    // sim::composeProjectorImage): the content spans [-1/2, w - 1/2], the
+    // inside of the frame [g - 1/2, W - g - 1/2]; edges map to edges.
+    const int g = frame.greenFramePx;
+    const double innerW = out.width - 2.0 * g, innerH = out.height - 2.0 * g;
+    const double cw = std::max(1, frame.content.cols), ch = std::max(1, frame.content.rows);
+    const double s = std::max(0.0, std::min(innerW / cw, innerH / ch));
+    const double left = g - 0.5 + 0.5 * (innerW - s * cw);
+    const double top = g - 0.5 + 0.5 * (innerH - s * ch);
+    H << s, 0, left + 0.5 * s, 0, s, top + 0.5 * s, 0, 0, 1;
+    return H;
+}
+
+void applyFrame(gl::Renderer& renderer, const ProjectorFrame& frame, cv::Size out, uint64_t* uploadedVersion,
+                bool fresh) {
+    if (fresh || frame.contentVersion != *uploadedVersion) {
+        renderer.setContent(frame.content);
+        *uploadedVersion = frame.contentVersion;
+    }
+    renderer.setHomography(outputHomography(frame, out));
+    renderer.setGreenFrame(frame.greenFramePx);
+}
+
+std::unique_ptr<gl::Renderer> makeOffscreenRenderer(const std::string& choice) {
+    if (choice == "cpu") return gl::makeRenderer(gl::RendererKind::Cpu);
+    try {
+        return gl::makeRenderer(gl::RendererKind::Gl);
+    } catch (const std::exception& e) {
+        if (choice == "gl") throw std::runtime_error(std::string("display.renderer = \"gl\": ") + e.what());
+        logLine(std::string(e.what()) + "; rendering on the CPU");
+        return gl::makeRenderer(gl::RendererKind::Cpu);
+    }
+}
+
+// ---- headless ---------------------------------------------------------------
+
+HeadlessDisplay::HeadlessDisplay(std::unique_ptr<gl::Renderer> renderer, cv::Size size)
+    : renderer_(std::move(renderer)), size_(size), uploaded_(kNothingUploaded) {}
+
+std::string HeadlessDisplay::describe() const { return "headless (" + std::string(renderer_->name()) + " renderer)"; }
+
+void HeadlessDisplay::show(const ProjectorFrame& frame) {
+    if (size_.empty() || frame.content.empty()) return;
+    try {
+        applyFrame(*renderer_, frame, size_, &uploaded_, !drawn_);
+        // Drawn, not read back: the pixels cross to the CPU only when a
+        // snapshot asks for them.
+        renderer_->draw(size_);
+        drawn_ = true;
+    } catch (const std::exception& e) {
+        logLine(std::string("Failed to render the output image: ") + e.what());
+    }
+}
+
+cv::Mat HeadlessDisplay::snapshot() {
+    cv::Mat out;
+    if (!drawn_) return out;
+    try {
+        renderer_->readback(out);
+    } catch (const std::exception& e) {
+        logLine(std::string("Failed to read the output image back: ") + e.what());
+        out.release();
+    }
+    return out;
+}
+
+// ---- simulated projector ----------------------------------------------------
+
+SimProjectorDisplay::SimProjectorDisplay(std::unique_ptr<gl::Renderer> renderer, drivers::SimSource& source)
+    : renderer_(std::move(renderer)),
+      source_(source),
+      size_(source.calibration().projector.width, source.calibration().projector.height),
+      uploaded_(kNothingUploaded) {}
+
+std::string SimProjectorDisplay::describe() const {
+    return "simulated projector (" + std::string(renderer_->name()) + " renderer)";
+}
+
+void SimProjectorDisplay::show(const ProjectorFrame& frame) {
+    if (frame.content.empty()) return;
+    try {
+        applyFrame(*renderer_, frame, size_, &uploaded_, last_.empty());
+        last_ = renderer_->render(size_);
+        source_.setProjectorImage(last_);
+    } catch (const std::exception& e) {
+        logLine(std::string("Failed to render the output image: ") + e.what());
+    }
+}
+
+// ---- KMS ----------------------------------------------------------------------
+
+#ifdef KEYSTONE_HAVE_KMS
+namespace {
+
+// drivers::kms::KmsDisplay on the daemon's loop: its DRM fd (page-flip
+// events), a retry timer while it is down, and a once-a-second look at the
+// connector (hot-plug without udev).
+class KmsOutput final : public Display {
+public:
+    KmsOutput(EventLoop& loop, const drivers::kms::DisplayRequest& request) : loop_(loop) {
+        drivers::kms::KmsDisplayOptions o;
+        o.request = request;
+        o.log = logLine;
+        o.paint = [this](gl::Renderer& r, cv::Size out, bool fresh) {
+            if (!frame_.content.empty()) applyFrame(r, frame_, out, &uploaded_, fresh);
+        };
+        kms_ = std::make_unique<drivers::kms::KmsDisplay>(std::move(o));
+        retry_ = loop_.addTimer(loop_.now(), [this](uint64_t) {
+            kms_->retry();
+            sync();
+        });
+        retry_.disable();
+        watch_ = loop_.addTimer(loop_.now() + 1000000, [this](uint64_t now) {
+            kms_->checkConnector();
+            sync();
+            watch_.setTime(now + 1000000);
+            watch_.oneshot();
+        });
+        sync();
+    }
+
+    std::string describe() const override { return kms_->describe(); }
+
+    void show(const ProjectorFrame& frame) override {
+        frame_ = frame;
+        if (!kms_->up()) return;  // shown when it is back: the retry paints the latest frame
+        kms_->requestFrame();
+        sync();
+    }
+
+    cv::Mat snapshot() override { return kms_->snapshot(); }
+
+private:
+    // Follows the display's fd and retry time after anything that may have
+    // changed them. Never called from the io callback itself when the fd
+    // changes there (the display closes a device only in retry()).
+    void sync() {
+        const int fd = kms_->fd();
+        if (fd != ioFd_) {
+            io_.reset();
+            ioFd_ = fd;
+            if (fd >= 0)
+                io_ = loop_.addIo(fd, EPOLLIN, [this](uint32_t) {
+                    kms_->handleEvents();
+                    armRetry();
+                });
+        }
+        armRetry();
+    }
+
+    void armRetry() {
+        if (const auto at = kms_->retryAtUsec()) {
+            retry_.setTime(*at);
+            retry_.oneshot();
+        } else {
+            retry_.disable();
+        }
+    }
+
+    EventLoop& loop_;
+    std::unique_ptr<drivers::kms::KmsDisplay> kms_;
+    ProjectorFrame frame_;
+    uint64_t uploaded_ = kNothingUploaded;
+    Source io_;
+    int ioFd_ = -1;
+    Source retry_;
+    Source watch_;
+};
+
+}  // namespace
+#endif
+
+std::unique_ptr<Display> makeDisplay(const Config& config, EventLoop& loop, drivers::SimSource* sim,
+                                     cv::Size projectorSize) {
+    switch (config.display) {
+        case DisplayKind::Kms: {
+#ifdef KEYSTONE_HAVE_KMS
+            drivers::kms::DisplayRequest r;
+            r.card = config.displayCard;
+            r.connector = config.displayConnector;
+            if (!config.displayMode.empty()) r.mode = drivers::kms::parseModeRequest(config.displayMode);
+            r.plane = config.displayPlane == "overlay" ? drivers::kms::PlaneRequest::Overlay
+                                                       : drivers::kms::PlaneRequest::Primary;
+            return std::make_unique<KmsOutput>(loop, r);
+#else
+            (void)loop;
+            throw std::runtime_error(config.path +
+                                     ": display.kind: \"kms\" is not built in (KEYSTONE_KMS=OFF or KEYSTONE_GL=OFF)");
+#endif
+        }
+        case DisplayKind::SimProjector:
+            if (sim) return std::make_unique<SimProjectorDisplay>(makeOffscreenRenderer(config.renderer), *sim);
+            break;
+        case DisplayKind::Headless:
+            break;
+    }
+    return std::make_unique<HeadlessDisplay>(makeOffscreenRenderer(config.renderer), projectorSize);
+}
 
 }  // namespace keystone::daemon

@@ -13,3 +13,18 @@ else()
   list(FILTER KEYSTONE_DRIVERS_SOURCES EXCLUDE REGEX "/v4l2_source\\.cpp$")
   set_property(TARGET keystone_drivers PROPERTY SOURCES ${KEYSTONE_DRIVERS_SOURCES})
 endif()
+
+# The KMS display. The description of a device and the choice of connector,
+# mode, CRTC and plane (kms_model, kms_choice) are pure and always built;
+# the device code (kms_device, kms_display: libdrm, GBM, EGL on GBM) only
+# with KEYSTONE_KMS and the GL renderer it draws with. The daemon's displays
+# own a renderer, so the drivers layer links the renderer layer.
+target_link_libraries(keystone_drivers PUBLIC keystone_gl)
+if(KEYSTONE_KMS AND KEYSTONE_GL)
+  pkg_check_modules(KEYSTONE_DRM REQUIRED IMPORTED_TARGET libdrm)
+  target_link_libraries(keystone_drivers PUBLIC PkgConfig::KEYSTONE_DRM)
+  target_compile_definitions(keystone_drivers PUBLIC KEYSTONE_HAVE_KMS=1)
+else()
+  list(FILTER KEYSTONE_DRIVERS_SOURCES EXCLUDE REGEX "/kms_(device|display)\\.cpp$")
+  set_property(TARGET keystone_drivers PROPERTY SOURCES ${KEYSTONE_DRIVERS_SOURCES})
+endif()
