@@ -106,7 +106,7 @@ INSTANTIATE_TEST_SUITE_P(Scenes, PlanarTracking,
                                            std::make_tuple("pan", 640, 480, 10.0),
                                            std::make_tuple("distance", 320, 240, 2.0),
                                            std::make_tuple("handheld", 320, 240, 5.0),
-                                           std::make_tuple("sweep", 320, 240, 10.0)));
+                                           std::make_tuple("sweep", 320, 240, 5.0)));
 
 TEST(PlanarTracking, FixedPointAgreesWithFloat) {
     ks::ScenarioOptions options;

@@ -27,21 +27,21 @@ EdgeRefiner::EdgeRefiner(const ProCamPair& pair, RefineConfig config) : pair_(pa
         }
     }
     for (int v = 0; v < 256; ++v) linear_[v] = static_cast<float>(std::pow(v / 255.0, config.gamma));
-    ratioFloor_ = static_cast<float>(config.ratioFloor);
     observations_.reserve(samples_.size());
 }
 
-double EdgeRefiner::linearChroma(const cv::Mat& bgr, double x, double y) const {
+Eigen::Vector2d EdgeRefiner::sample(const cv::Mat& bgr, double x, double y) const {
     // Bilinear over the four neighbours, each taken to linear light first.
     const int x0 = static_cast<int>(std::floor(x)), y0 = static_cast<int>(std::floor(y));
-    if (x0 < 0 || y0 < 0 || x0 + 1 >= bgr.cols || y0 + 1 >= bgr.rows) return -1;
+    if (x0 < 0 || y0 < 0 || x0 + 1 >= bgr.cols || y0 + 1 >= bgr.rows) return {NAN, NAN};
     const double fx = x - x0, fy = y - y0;
-    auto chroma = [&](int xx, int yy) {
+    auto at = [&](int xx, int yy) {
         const uint8_t* p = bgr.ptr<uint8_t>(yy) + 3 * xx;
-        return static_cast<double>(linear_[p[1]] / (0.5f * (linear_[p[0]] + linear_[p[2]]) + ratioFloor_));
+        const double rb = 0.5 * (linear_[p[0]] + linear_[p[2]]);
+        return Eigen::Vector2d(linear_[p[1]] - rb, rb);
     };
-    return (1 - fy) * ((1 - fx) * chroma(x0, y0) + fx * chroma(x0 + 1, y0)) +
-           fy * ((1 - fx) * chroma(x0, y0 + 1) + fx * chroma(x0 + 1, y0 + 1));
+    return (1 - fy) * ((1 - fx) * at(x0, y0) + fx * at(x0 + 1, y0)) +
+           fy * ((1 - fx) * at(x0, y0 + 1) + fx * at(x0 + 1, y0 + 1));
 }
 
 int EdgeRefiner::observe(const cv::Mat& bgr, const PlaneState& state, double searchPx) {
@@ -52,6 +52,7 @@ int EdgeRefiner::observe(const cv::Mat& bgr, const PlaneState& state, double sea
     const double plateau = 3.0;  // how far past the edge to look for the two levels
     const int half = static_cast<int>(std::ceil((searchPx + plateau) / kStep));
     profile_.resize(static_cast<size_t>(2 * half + 1));
+    albedo_.resize(static_cast<size_t>(2 * half + 1));
     for (size_t s = 0; s < samples_.size(); ++s) {
         const auto& [xp, outward] = samples_[s];
         const Eigen::Vector2d c0 = cam.distort(applyHomography(H, xp));
@@ -63,9 +64,10 @@ int EdgeRefiner::observe(const cv::Mat& bgr, const PlaneState& state, double sea
         bool inside = true;
         for (int k = -half; k <= half && inside; ++k) {
             const Eigen::Vector2d q = c0 + (k * kStep) * normal;
-            const double v = linearChroma(bgr, q.x(), q.y());
-            if (v == -1) inside = false;
-            profile_[static_cast<size_t>(k + half)] = v;
+            const Eigen::Vector2d v = sample(bgr, q.x(), q.y());
+            if (std::isnan(v.x())) inside = false;
+            profile_[static_cast<size_t>(k + half)] = v.x();
+            albedo_[static_cast<size_t>(k + half)] = v.y();
         }
         if (!inside) continue;
         // Steepest drop from inside (green) to outside (wall) within the
@@ -103,6 +105,18 @@ int EdgeRefiner::observe(const cv::Mat& bgr, const PlaneState& state, double sea
         }
         const double tolerance = config_.maxPlateauVariation * (hi - lo);
         if (inMax - inMin > tolerance || outMax - outMin > tolerance) continue;
+        // The green frame lights G only: R and B see the wall under ambient
+        // light alone, so they show an albedo edge (a door casing, a picture
+        // frame) and never the projector's. An albedo change across the
+        // edge would move the halfway point; such points are dropped.
+        double albedoIn = 0, albedoOut = 0;
+        int nIn = 0, nOut = 0;
+        for (int k = std::max(0, best - reach); k < best; ++k, ++nIn) albedoIn += albedo_[static_cast<size_t>(k)];
+        for (int k = best + 1; k <= std::min(2 * half, best + reach); ++k, ++nOut)
+            albedoOut += albedo_[static_cast<size_t>(k)];
+        albedoIn /= std::max(1, nIn);
+        albedoOut /= std::max(1, nOut);
+        if (std::abs(albedoIn - albedoOut) > config_.maxAlbedoChange * std::max(albedoIn, albedoOut)) continue;
         // Halfway crossing nearest the steepest point, linearly interpolated.
         const double mid = 0.5 * (hi + lo);
         double crossing = NAN;

@@ -9,13 +9,10 @@
 // is where the step is, which the point of steepest 8-bit gradient is not
 // once gamma has bent the profile.
 //
-// The profile is the ratio G / ((R + B) / 2) in linear light. The green
-// frame adds light to G only, so with wall albedo a and ambient light e,
-// G = a_G (e + P) and R = a_R e, B = a_B e: on a grey wall the ratio is
-// (e + P) / e whatever a is. A dark door casing or picture frame running
-// under the border - an albedo edge the green difference G - max(R, B)
-// would see as part of the step - vanishes from it. `ratioFloor` keeps the
-// ratio finite in a dark room. The observed points are undistorted,
+// The profile is the green excess G - (R + B) / 2 in linear light. The
+// frame adds light to G only, so R and B show the wall's albedo alone: where
+// they change across the edge (a door casing or a picture frame running
+// under the border) the point is not used. The observed points are undistorted,
 // and (p, q, w) are fitted by Gauss-Newton with Huber weights so that each
 // lies on the image of its side: the side of the projector image is a line
 // l_p, whose image in undistorted camera pixels is l_c = H_cam_proj^-T l_p,
@@ -35,8 +32,8 @@ struct RefineConfig {
     int pointsPerSide = 96;
     double searchPx = 6.0;       // first pass: how far along the normal to look, camera px
     double finalSearchPx = 2.0;  // second pass, around the first pass's fit
-    double minStep = 0.5;        // step of the green ratio an edge needs
-    double ratioFloor = 0.004;   // added to the ratio's denominator, linear light
+    double minStep = 0.05;       // linear-light green excess step an edge needs (0..1)
+    double maxAlbedoChange = 0.25;  // of R+B across the edge, relative
     double maxPlateauVariation = 0.3;  // of the step, on either side of the edge
     double gamma = 2.2;          // camera transfer curve
     double huberPx = 0.4;
@@ -71,7 +68,9 @@ private:
     // Drops the points that do not lie on a straight line with the rest of
     // their side.
     void rejectOffLine();
-    double linearChroma(const cv::Mat& bgr, double x, double y) const;
+    // Linear-light (green excess, (R + B) / 2) at a sub-pixel position,
+    // NaN outside the image.
+    Eigen::Vector2d sample(const cv::Mat& bgr, double x, double y) const;
 
     ProCamPair pair_;
     RefineConfig config_;
@@ -80,8 +79,8 @@ private:
     std::vector<int> sampleSide_;
     std::vector<Observation> observations_;
     std::vector<double> profile_;
+    std::vector<double> albedo_;
     float linear_[256];
-    float ratioFloor_ = 0.004f;
 };
 
 }  // namespace keystone::vision
