@@ -1,3 +1,23 @@
+# Cross builds (toolchains/*.cmake) run target programs under
+# CMAKE_CROSSCOMPILING_EMULATOR. CMake and CTest put it in front of the test
+# executables; the programs that tests start themselves (keystoned from the
+# daemon tests, everything the CLI scripts run) are reached through wrapper
+# scripts in emulated/bin, which this machine can exec as it would the
+# programs. KEYSTONE_BINARY_DIR names the directory whose bin/ the tests use.
+set(keystone_programs_dir ${PROJECT_BINARY_DIR})
+if(CMAKE_CROSSCOMPILING AND CMAKE_CROSSCOMPILING_EMULATOR)
+  set(keystone_programs_dir ${PROJECT_BINARY_DIR}/emulated)
+  list(JOIN CMAKE_CROSSCOMPILING_EMULATOR "\" \"" emulator)
+  foreach(program keystoned keystonectl keystone-tool)
+    if(TARGET ${program})
+      file(GENERATE OUTPUT ${keystone_programs_dir}/bin/${program}
+        CONTENT "#!/bin/sh\nexec \"${emulator}\" \"$<TARGET_FILE:${program}>\" \"$@\"\n"
+        FILE_PERMISSIONS OWNER_READ OWNER_WRITE OWNER_EXECUTE GROUP_READ GROUP_EXECUTE
+                         WORLD_READ WORLD_EXECUTE)
+    endif()
+  endforeach()
+endif()
+
 # One GoogleTest executable per layer, from the sources in its folder.
 # Tests that need absent hardware exit 77 (GTEST_SKIP in a test is enough:
 # a skipped GoogleTest case is reported as skipped by CTest).
@@ -9,7 +29,7 @@ function(keystone_test_suite name dir)
   add_executable(${name} ${sources})
   target_link_libraries(${name} PRIVATE ${ARGN} GTest::gtest GTest::gtest_main)
   target_compile_definitions(${name} PRIVATE
-    KEYSTONE_SOURCE_DIR="${PROJECT_SOURCE_DIR}" KEYSTONE_BINARY_DIR="${PROJECT_BINARY_DIR}")
+    KEYSTONE_SOURCE_DIR="${PROJECT_SOURCE_DIR}" KEYSTONE_BINARY_DIR="${keystone_programs_dir}")
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 120 PROPERTIES SKIP_RETURN_CODE 77)
 endfunction()
 
@@ -26,7 +46,7 @@ keystone_test_suite(test_daemon daemon keystone_daemon)
 file(GLOB cli_tests CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/cli/*.sh)
 foreach(script ${cli_tests})
   get_filename_component(stem ${script} NAME_WE)
-  add_test(NAME cli.${stem} COMMAND sh ${script} ${CMAKE_BINARY_DIR}/bin)
+  add_test(NAME cli.${stem} COMMAND sh ${script} ${keystone_programs_dir}/bin)
   set_tests_properties(cli.${stem} PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300)
 endforeach()
 
@@ -51,4 +71,21 @@ if(CMAKE_CXX_COMPILER_ID MATCHES "Clang")
     -artifact_prefix=${CMAKE_CURRENT_BINARY_DIR}/ ${CMAKE_CURRENT_BINARY_DIR}/fuzz-corpus
     ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/corpus)
   set_tests_properties(fuzz.request PROPERTIES TIMEOUT 120)
+endif()
+
+# Real kernel drivers in a qemu guest (scripts/vm/run-in-vm): vivid as the
+# camera of the V4L2 source and of keystoned, virtio-gpu as the display. The
+# guest runs this build's programs under Debian's x86-64 kernel, so native
+# x86-64 builds only; the scripts skip (77) without qemu or a kernel to
+# fetch. RUN_SERIAL: a TCG guest takes a whole core, and two at once starve
+# each other.
+if(NOT CMAKE_CROSSCOMPILING AND CMAKE_SYSTEM_PROCESSOR MATCHES "^(x86_64|AMD64)$")
+  if(KEYSTONE_V4L2)
+    add_executable(vivid_frames ${CMAKE_CURRENT_SOURCE_DIR}/vm/vivid_frames.cpp)
+    target_link_libraries(vivid_frames PRIVATE keystone_drivers)
+    add_test(NAME vm.v4l2_vivid COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/vm/v4l2_vivid.sh ${CMAKE_BINARY_DIR}/bin)
+    set_tests_properties(vm.v4l2_vivid PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300 RUN_SERIAL TRUE)
+  endif()
+  add_test(NAME vm.kms_virtio_gpu COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/vm/kms_virtio_gpu.sh ${CMAKE_BINARY_DIR}/bin)
+  set_tests_properties(vm.kms_virtio_gpu PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300 RUN_SERIAL TRUE)
 endif()

@@ -2,7 +2,8 @@
 // projector sweeps across a tilted wall; each camera frame goes through the
 // planar pipeline and the pre-warp it yields is what the projector shows
 // for the next frame. Writes a contact sheet of what the wall shows without
-// and with correction, and prints the measured rectangle error.
+// and with correction, seen by someone facing it, and prints the measured
+// rectangle error.
 #include <algorithm>
 #include <cstdio>
 #include <filesystem>
@@ -16,10 +17,43 @@
 #include "sim/scenario.hpp"
 #include "tools/keystone-tool/commands.hpp"
 #include "vision/planar/tracker.hpp"
+#include "vision/rectangle.hpp"
 
 namespace keystone::tool {
 
 namespace {
+
+// What someone facing the wall sees: the camera frame resampled onto the
+// true wall plane, upright (the wall's horizontal along x), centred on the
+// projector's footprint. The camera itself sits beside the projector and
+// sees every picture nearly as the projector drew it; only this view shows
+// whether the picture on the wall is rectangular.
+cv::Mat frontalView(const cv::Mat& camera, const vision::ProCamPair& pair, const vision::Plane& wall) {
+    const vision::PlaneFrame frame = vision::PlaneFrame::upright(wall);
+    const double W = pair.projector.width, H = pair.projector.height;
+    Eigen::Vector2d lo(1e9, 1e9), hi(-1e9, -1e9);
+    for (const Eigen::Vector2d xp : {Eigen::Vector2d(-0.5, -0.5), Eigen::Vector2d(W - 0.5, -0.5),
+                                     Eigen::Vector2d(W - 0.5, H - 0.5), Eigen::Vector2d(-0.5, H - 0.5)}) {
+        Eigen::Vector3d X;
+        if (!pair.castProjectorRay(xp, wall, &X)) continue;
+        const Eigen::Vector2d uv = frame.toPlane(X);
+        lo = lo.cwiseMin(uv);
+        hi = hi.cwiseMax(uv);
+    }
+    const Eigen::Vector2d centre = 0.5 * (lo + hi);
+    const double span = 1.25 * std::max((hi - lo).x() / camera.cols, (hi - lo).y() / camera.rows);
+    cv::Mat mapX(camera.rows, camera.cols, CV_32F), mapY(camera.rows, camera.cols, CV_32F);
+    for (int y = 0; y < camera.rows; ++y)
+        for (int x = 0; x < camera.cols; ++x) {
+            const Eigen::Vector2d uv = centre + span * Eigen::Vector2d(x - camera.cols / 2.0, y - camera.rows / 2.0);
+            const Eigen::Vector2d px = pair.camera.project(frame.toCamera(uv));
+            mapX.at<float>(y, x) = static_cast<float>(px.x());
+            mapY.at<float>(y, x) = static_cast<float>(px.y());
+        }
+    cv::Mat out;
+    cv::remap(camera, out, mapX, mapY, cv::INTER_LINEAR, cv::BORDER_CONSTANT);
+    return out;
+}
 
 void label(cv::Mat& img, const std::string& text) {
     cv::putText(img, text, {8, 22}, cv::FONT_HERSHEY_SIMPLEX, 0.6, cv::Scalar(0, 0, 0), 3, cv::LINE_AA);
@@ -71,8 +105,10 @@ int runDemo(int argc, char** argv) {
             std::printf("t=%5.1fs state=%-9s edge points %3d residual %.2f px\n", i / scene.frameRate,
                         vision::toString(result.state), result.edgePoints, result.residualPx);
         if (i % every == every / 2) {
-            cv::Mat before = scene.renderFrame(i), after = camera.clone();
-            label(before, "uncorrected, t=" + std::to_string(i / static_cast<int>(scene.frameRate)) + "s");
+            const vision::Plane wall = scene.truthPlane(i);
+            cv::Mat before = frontalView(scene.renderFrame(i), pair, wall);
+            cv::Mat after = frontalView(camera, pair, wall);
+            label(before, "uncorrected, t=" + std::to_string(i / static_cast<int>(scene.frameRate)) + "s (facing the wall)");
             label(after, "corrected by keystoned");
             cv::Mat row;
             cv::hconcat(before, after, row);
