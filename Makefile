@@ -34,3 +34,24 @@ install: build
 
 clean:
 	rm -rf $(BUILD_DIR)
+
+# Cross builds for the ARM boards, tested on this machine under qemu user
+# emulation: a Debian sysroot per architecture (scripts/make-sysroot, a no-op
+# when current), a build dir configured with toolchains/<triplet>.cmake, and
+# the whole CTest suite, which runs the target binaries through
+# CMAKE_CROSSCOMPILING_EMULATOR. SYSROOT_DIR needs about 1.1 GB (arm64) and
+# 0.8 GB (armhf); ARM_CMAKE_FLAGS apply when a build dir is first configured.
+SYSROOT_DIR ?= build-sysroot
+ARM_CMAKE_FLAGS ?=
+arm_triplet_arm64 = aarch64-linux-gnu
+arm_triplet_armhf = arm-linux-gnueabihf
+
+.PHONY: test-arm64 test-armhf
+
+test-arm64 test-armhf: test-%: deps
+	./scripts/make-sysroot $* $(SYSROOT_DIR)/$*
+	[ -f build-$*/CMakeCache.txt ] || cmake -S . -B build-$* -DCMAKE_BUILD_TYPE=$(BUILD_TYPE) \
+	    -DCMAKE_TOOLCHAIN_FILE=toolchains/$(arm_triplet_$*).cmake \
+	    -DKEYSTONE_SYSROOT=$(abspath $(SYSROOT_DIR)/$*) $(ARM_CMAKE_FLAGS)
+	cmake --build build-$* -j$(JOBS)
+	cd build-$* && ctest --output-on-failure -j$(JOBS) --timeout 600

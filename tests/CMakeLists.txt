@@ -56,18 +56,46 @@ if(TARGET test_daemon)
   add_dependencies(test_daemon keystoned keystonectl)
 endif()
 
-# libFuzzer target for the control request parser: clang only (libFuzzer
-# ships with it), run for 20 s from the seed corpus.
+# libFuzzer target for the control request parser, run for 20 s from the
+# seed corpus. libFuzzer ships with clang: with a clang build it is an
+# ordinary target; with GCC (the default) it is built by the clang++ that
+# scripts/packages.txt installs, since the parser is one file over
+# header-only nlohmann-json.
+set(fuzz_sources ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/request_fuzz.cpp ${PROJECT_SOURCE_DIR}/daemon/protocol.cpp)
+set(fuzz_flags -fsanitize=fuzzer,address,undefined -g -O1)
+set(fuzz_program "")
 if(CMAKE_CXX_COMPILER_ID MATCHES "Clang")
-  add_executable(request_fuzz ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/request_fuzz.cpp)
-  target_compile_options(request_fuzz PRIVATE -fsanitize=fuzzer,address,undefined)
-  target_link_options(request_fuzz PRIVATE -fsanitize=fuzzer,address,undefined)
+  add_executable(request_fuzz ${fuzz_sources})
+  target_compile_options(request_fuzz PRIVATE ${fuzz_flags})
+  target_link_options(request_fuzz PRIVATE ${fuzz_flags})
   target_link_libraries(request_fuzz PRIVATE keystone_options nlohmann_json::nlohmann_json)
-  target_sources(request_fuzz PRIVATE ${PROJECT_SOURCE_DIR}/daemon/protocol.cpp)
+  set(fuzz_program $<TARGET_FILE:request_fuzz>)
+elseif(NOT CMAKE_CROSSCOMPILING)
+  find_program(KEYSTONE_CLANGXX NAMES clang++ clang++-14)
+  if(KEYSTONE_CLANGXX)
+    set(fuzz_program ${CMAKE_CURRENT_BINARY_DIR}/request_fuzz)
+    get_target_property(json_includes nlohmann_json::nlohmann_json INTERFACE_INCLUDE_DIRECTORIES)
+    set(json_flags "")
+    foreach(dir ${json_includes})
+      # The system directory is clang's own already; naming it again would
+      # reorder it before libstdc++'s wrappers.
+      if(NOT dir STREQUAL "/usr/include")
+        list(APPEND json_flags -isystem ${dir})
+      endif()
+    endforeach()
+    add_custom_command(OUTPUT ${fuzz_program}
+      COMMAND ${KEYSTONE_CLANGXX} -std=c++20 ${fuzz_flags} -I${PROJECT_SOURCE_DIR} ${json_flags}
+              ${fuzz_sources} -o ${fuzz_program}
+      DEPENDS ${fuzz_sources} ${PROJECT_SOURCE_DIR}/daemon/protocol.hpp
+      COMMENT "Building the request parser fuzzer with ${KEYSTONE_CLANGXX}")
+    add_custom_target(request_fuzz ALL DEPENDS ${fuzz_program})
+  endif()
+endif()
+if(fuzz_program)
   # New inputs go to the first (build) corpus directory; the seeds in the
   # source tree are only read.
   file(MAKE_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR}/fuzz-corpus)
-  add_test(NAME fuzz.request COMMAND request_fuzz -max_total_time=20 -max_len=70000
+  add_test(NAME fuzz.request COMMAND ${fuzz_program} -max_total_time=20 -max_len=70000
     -artifact_prefix=${CMAKE_CURRENT_BINARY_DIR}/ ${CMAKE_CURRENT_BINARY_DIR}/fuzz-corpus
     ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/corpus)
   set_tests_properties(fuzz.request PROPERTIES TIMEOUT 120)

@@ -104,7 +104,9 @@ TEST(Scenario, WallPosesAreThoseOfAHandHeldProjector) {
             EXPECT_GE(maxRate, 45.0);
         }
         if (name == "still") {
-            EXPECT_EQ(maxRate, 0.0);
+            // Not exactly zero where the compiler fuses multiply-adds
+            // (aarch64): the same pose composed twice differs in the last bit.
+            EXPECT_LT(maxRate, 1e-9);
         }
         if (name == "sweep" || name == "handheld") {
             EXPECT_GE(maxTilt, 20.0) << name;
