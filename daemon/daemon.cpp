@@ -196,6 +196,8 @@ void Daemon::setupCalibration() {
         tc.contentWidth = config_.contentWidth;
         tc.contentHeight = config_.contentHeight;
         tc.scalar = config_.filter;
+        // What is projected now is seen with the next camera frame.
+        tc.smoothing.leadFrames = 1.0;
         tracker_ = std::make_unique<vision::PlanarTracker>(*pair_, tc);
     } else {
         logLine(calibrationProblem_);
@@ -395,9 +397,12 @@ void Daemon::processFrame(const drivers::Frame& frame) {
     display_->show(out);
     if (trace_) {
         if (!ran) result = vision::TrackResult{};
-        *trace_ << traceLine(frame.sequence, toString(state_), result, config_.contentWidth, config_.contentHeight, ms)
-                       .dump()
-                << '\n';
+        nlohmann::json line =
+            traceLine(frame.sequence, toString(state_), result, config_.contentWidth, config_.contentHeight, ms);
+        // The frame's own time (simulated time for the rig): ties a trace
+        // line to the scene's ground truth when frames were dropped.
+        line["t"] = frame.timestamp;
+        *trace_ << line.dump() << '\n';
         trace_->flush();
     }
     lastMs_ = ms;

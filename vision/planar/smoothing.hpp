@@ -19,13 +19,21 @@ struct SmoothingConfig {
     double betaSlope = 30.0;    // per (slope unit / s)
     double betaDepth = 30.0;    // per (fraction of w / s)
     double derivativeCutoffHz = 2.0;
+    // Live, the correction computed from frame k is on the wall while
+    // frame k+1 is captured: extrapolating by one frame interval along the
+    // filtered velocity keeps the picture from lagging a moving projector.
+    // 0 for replay, where each frame's correction is judged against that
+    // frame.
+    double leadFrames = 0.0;
 };
 
 class OneEuro {
 public:
     void reset() { initialised_ = false; }
 
-    double filter(double x, double dt, double minCutoff, double beta, double dCutoff) {
+    // The filtered value, extrapolated `lead` seconds along the filtered
+    // velocity.
+    double filter(double x, double dt, double minCutoff, double beta, double dCutoff, double lead = 0) {
         if (!initialised_ || !(dt > 0)) {
             initialised_ = true;
             x_ = x;
@@ -36,7 +44,7 @@ public:
         dx_ += alpha(dt, dCutoff) * (dx - dx_);
         const double cutoff = minCutoff + beta * std::abs(dx_);
         x_ += alpha(dt, cutoff) * (x - x_);
-        return x_;
+        return x_ + lead * dx_;
     }
 
 private:
@@ -62,11 +70,12 @@ public:
     PlaneState filter(const PlaneState& s, double dt) {
         if (!config_.enabled) return s;
         PlaneState out;
-        out.p = p_.filter(s.p, dt, config_.minCutoffHz, config_.betaSlope, config_.derivativeCutoffHz);
-        out.q = q_.filter(s.q, dt, config_.minCutoffHz, config_.betaSlope, config_.derivativeCutoffHz);
+        const double lead = config_.leadFrames * dt;
+        out.p = p_.filter(s.p, dt, config_.minCutoffHz, config_.betaSlope, config_.derivativeCutoffHz, lead);
+        out.q = q_.filter(s.q, dt, config_.minCutoffHz, config_.betaSlope, config_.derivativeCutoffHz, lead);
         // Depth in log units, so the same beta serves near and far walls.
         out.w = std::exp(w_.filter(std::log(s.w), dt, config_.minCutoffHz, config_.betaDepth,
-                                   config_.derivativeCutoffHz));
+                                   config_.derivativeCutoffHz, lead));
         return out;
     }
 
