@@ -27,3 +27,6 @@ install(FILES ${PROJECT_SOURCE_DIR}/systemd/keystoned.tmpfiles DESTINATION ${KEY
   RENAME keystoned.conf)
 install(FILES ${PROJECT_SOURCE_DIR}/config/keystoned.conf ${PROJECT_SOURCE_DIR}/config/sim.conf
   DESTINATION ${CMAKE_INSTALL_SYSCONFDIR}/keystoned)
+
+# The unit's Documentation= points here.
+install(FILES ${PROJECT_SOURCE_DIR}/README.md DESTINATION ${CMAKE_INSTALL_DOCDIR})
