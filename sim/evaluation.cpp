@@ -6,6 +6,7 @@
 #include <cmath>
 #include <numbers>
 
+#include "sim/scenario.hpp"
 #include "vision/homography.hpp"
 #include "vision/rectangle.hpp"
 
@@ -19,6 +20,14 @@ std::array<Eigen::Vector2d, 4> outerCorners(double W, double H) {
 }
 
 }  // namespace
+
+vision::TrackerConfig trackerConfigFor(const Scenario& scene) {
+    vision::TrackerConfig cfg;
+    cfg.greenFramePx = scene.greenFramePx;
+    cfg.contentWidth = scene.content.cols;
+    cfg.contentHeight = scene.content.rows;
+    return cfg;
+}
 
 double cornerErrorPx(const vision::ProCamPair& pair, const vision::Plane& estimate, const vision::Plane& truth) {
     double sum = 0;

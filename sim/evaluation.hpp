@@ -6,8 +6,15 @@
 #include <optional>
 
 #include "vision/camera.hpp"
+#include "vision/planar/tracker.hpp"
 
 namespace keystone::sim {
+
+struct Scenario;
+
+// The tracker configuration for a scenario: its green frame and content size,
+// defaults for the rest.
+vision::TrackerConfig trackerConfigFor(const Scenario& scene);
 
 // How far the projector image's outer corners, cast through an estimated
 // plane, land from where they land through the true plane (distorted camera

@@ -20,10 +20,7 @@ TEST(ClosedLoop, HandHeldPictureStaysRectangular) {
     options.seed = 21;
     const ks::Scenario scene = ks::makeScenario("handheld", options);
     const auto& pair = scene.rig.pair();
-    kv::TrackerConfig cfg;
-    cfg.greenFramePx = scene.greenFramePx;
-    cfg.contentWidth = scene.content.cols;
-    cfg.contentHeight = scene.content.rows;
+    kv::TrackerConfig cfg = ks::trackerConfigFor(scene);
     kv::PlanarTracker tracker(pair, cfg);
 
     std::optional<Eigen::Matrix3d> prewarp;

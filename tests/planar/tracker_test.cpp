@@ -31,10 +31,7 @@ struct RunFigures {
 };
 
 RunFigures run(const ks::Scenario& scene, kv::FilterScalar scalar) {
-    kv::TrackerConfig cfg;
-    cfg.greenFramePx = scene.greenFramePx;
-    cfg.contentWidth = scene.content.cols;
-    cfg.contentHeight = scene.content.rows;
+    kv::TrackerConfig cfg = ks::trackerConfigFor(scene);
     cfg.scalar = scalar;
     kv::PlanarTracker tracker(scene.rig.pair(), cfg);
     RunFigures f;
@@ -131,10 +128,7 @@ TEST(PlanarTracking, RecoversAfterLosingTheFrame) {
     ks::ScenarioOptions options;
     options.frames = 40;
     const ks::Scenario scene = ks::makeScenario("still", options);
-    kv::TrackerConfig cfg;
-    cfg.greenFramePx = scene.greenFramePx;
-    cfg.contentWidth = scene.content.cols;
-    cfg.contentHeight = scene.content.rows;
+    kv::TrackerConfig cfg = ks::trackerConfigFor(scene);
     kv::PlanarTracker tracker(scene.rig.pair(), cfg);
     const cv::Mat blank(scene.rig.pair().camera.height, scene.rig.pair().camera.width, CV_8UC3, cv::Scalar(60, 60, 60));
     int i = 0;

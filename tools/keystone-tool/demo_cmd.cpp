@@ -32,7 +32,7 @@ cv::Mat frontalView(const cv::Mat& camera, const vision::ProCamPair& pair, const
     const vision::PlaneFrame frame = vision::PlaneFrame::upright(wall);
     const double W = pair.projector.width, H = pair.projector.height;
     Eigen::Vector2d lo(1e9, 1e9), hi(-1e9, -1e9);
-    for (const Eigen::Vector2d xp : {Eigen::Vector2d(-0.5, -0.5), Eigen::Vector2d(W - 0.5, -0.5),
+    for (const Eigen::Vector2d& xp : {Eigen::Vector2d(-0.5, -0.5), Eigen::Vector2d(W - 0.5, -0.5),
                                      Eigen::Vector2d(W - 0.5, H - 0.5), Eigen::Vector2d(-0.5, H - 0.5)}) {
         Eigen::Vector3d X;
         if (!pair.castProjectorRay(xp, wall, &X)) continue;
@@ -81,10 +81,7 @@ int runDemo(int argc, char** argv) {
     options.frames = frames;
     const sim::Scenario scene = sim::makeScenario(scenario, options);
     const auto& pair = scene.rig.pair();
-    vision::TrackerConfig cfg;
-    cfg.greenFramePx = scene.greenFramePx;
-    cfg.contentWidth = scene.content.cols;
-    cfg.contentHeight = scene.content.rows;
+    const vision::TrackerConfig cfg = sim::trackerConfigFor(scene);
     vision::PlanarTracker tracker(pair, cfg);
 
     std::optional<Eigen::Matrix3d> prewarp;  // none until the first lock
