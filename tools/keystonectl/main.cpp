@@ -98,7 +98,8 @@ std::string numbers(const json& a, int precision) {
     for (const auto& v : a) {
         char b[48];
         std::snprintf(b, sizeof b, "%.*g", precision, v.get<double>());
-        s += (s.empty() ? "" : " ") + std::string(b);
+        if (!s.empty()) s += ' ';
+        s += b;
     }
     return s;
 }
