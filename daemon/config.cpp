@@ -293,4 +293,16 @@ std::string statePath(const Config& config, const std::string& name) {
     return stateDirectory(config) + "/" + name;
 }
 
+drivers::SimSourceOptions simSourceOptions(const Config& config) {
+    drivers::SimSourceOptions o;
+    o.scenario = config.scenario;
+    o.scenarioOptions.cameraWidth = config.cameraWidth;
+    o.scenarioOptions.cameraHeight = config.cameraHeight;
+    o.scenarioOptions.frames = config.simFrames;
+    o.scenarioOptions.noiseSigma = config.simNoise;
+    o.scenarioOptions.seed = config.simSeed;
+    o.loop = config.simLoop;
+    return o;
+}
+
 }  // namespace keystone::daemon

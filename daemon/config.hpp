@@ -8,6 +8,7 @@
 #include <string>
 
 #include "daemon/protocol.hpp"
+#include "drivers/sim_source.hpp"
 #include "vision/planar/tracker.hpp"
 
 namespace keystone::daemon {
@@ -82,6 +83,8 @@ struct Config {
 Config parseConfig(const std::string& text, const std::string& path);
 // Reads and parses a file. Throws ConfigError.
 Config loadConfig(const std::string& path);
+// The simulated rig a configuration describes ([camera] size, [sim]).
+drivers::SimSourceOptions simSourceOptions(const Config& config);
 
 // The directories and files the configuration resolves to at run time.
 std::string stateDirectory(const Config& config);

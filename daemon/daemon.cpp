@@ -109,14 +109,7 @@ void Daemon::openSource() {
     sim_ = nullptr;
     switch (config_.camera) {
         case CameraKind::Sim: {
-            drivers::SimSourceOptions o;
-            o.scenario = config_.scenario;
-            o.scenarioOptions.cameraWidth = config_.cameraWidth;
-            o.scenarioOptions.cameraHeight = config_.cameraHeight;
-            o.scenarioOptions.frames = config_.simFrames;
-            o.scenarioOptions.noiseSigma = config_.simNoise;
-            o.scenarioOptions.seed = config_.simSeed;
-            o.loop = config_.simLoop;
+            const drivers::SimSourceOptions o = simSourceOptions(config_);
             try {
                 auto s = std::make_unique<drivers::SimSource>(o);
                 sim_ = s.get();

@@ -47,13 +47,9 @@ Eigen::Matrix3d matrixOf(const json& a) {
 
 TEST(DaemonClosedLoop, HandHeldPictureStaysRectangular) {
     const kd::Config config = kd::loadConfig(kSimConf);
-    ks::ScenarioOptions options;
-    options.cameraWidth = config.cameraWidth;
-    options.cameraHeight = config.cameraHeight;
-    options.frames = config.simFrames;
-    options.noiseSigma = config.simNoise;
-    options.seed = config.simSeed;
-    const ks::Scenario scene = ks::makeScenario(config.scenario, options);
+    // The same rig the daemon builds from the file, for its ground truth.
+    const auto sim = kd::simSourceOptions(config);
+    const ks::Scenario scene = ks::makeScenario(sim.scenario, sim.scenarioOptions);
     // Simulated seconds to cover, short of the scenario's end (it loops).
     const double span = std::min(10.0, (scene.frameCount() - 1) / scene.frameRate);
 
