@@ -24,8 +24,19 @@ uint64_t monotonicUsec() {
 
 std::string errnoText(int err) {
     std::string s = std::strerror(err);
-    if (err == EACCES || err == EPERM) s += " (DRM master lost to another program?)";
+    if (err == EACCES || err == EPERM) s += " (another program is DRM master?)";
     return s;
+}
+
+// 0 while the device is ours to commit to, else why not: EACCES when
+// another program is DRM master, ENODEV when the device has gone. The
+// kernel answers AUTH_MAGIC to the master only (EACCES to anyone else), and
+// to the master with EINVAL for magic 0, which it never hands out; a device
+// that has gone answers ENODEV to every ioctl. libdrm's drmIsMaster() is the
+// same call without telling the last two apart.
+int ownership(int fd) {
+    const int r = drmAuthMagic(fd, 0);
+    return r == -EACCES || r == -EPERM || r == -ENODEV ? -r : 0;
 }
 
 // The framebuffer of a bo, in its user data: removed when the bo is
@@ -162,6 +173,11 @@ void KmsDisplay::setUp() {
     const Connector& connector = card.connectors[choice.connector];
     const Mode& mode = connector.modes[choice.mode];
     const int fd = device_->fd();
+    // A card that another program holds would refuse only the commits at
+    // the very end; asking first keeps a retry while it holds on to an
+    // open and an ioctl, not a GBM surface, an EGL context and a frame.
+    if (const int err = ownership(fd))
+        return fault("Failed to become DRM master of " + card.path + ": " + errnoText(err), true);
 
     if (!gbm_) {
         gbm_.reset(gbm_create_device(fd));
@@ -358,6 +374,12 @@ void KmsDisplay::requestFrame() {
         due_ = true;
         return;
     }
+    // Not drawn at all for a device that has gone: Mesa's software path
+    // (kms_swrast, which virtio-gpu and USB displays use) crashes in
+    // eglSwapBuffers on it. Nor for a display that another program holds,
+    // whose commit would only be refused.
+    if (const int err = ownership(device_->fd()))
+        return fault("Failed to commit a frame " + pipeline_ + ": " + errnoText(err), true);
     if (!renderPending()) return;
     commitPending();
 }
@@ -411,6 +433,11 @@ void KmsDisplay::retry() {
 
 void KmsDisplay::checkConnector() {
     if (!device_ || !up_) return;
+    // A card that went away, or was taken, reads as a disconnected
+    // connector, which would wait for a reconnection that cannot come on
+    // this fd; the display goes down instead, as at the next frame.
+    if (const int err = ownership(device_->fd()))
+        return fault("Failed to read " + connectorName_ + " on " + device_->path() + ": " + errnoText(err), true);
     const DrmPtr<drmModeConnector> c(drmModeGetConnectorCurrent(device_->fd(), connectorId_));
     const bool connected = c && c->connection != DRM_MODE_DISCONNECTED;
     if (connected == connected_) return;
@@ -431,6 +458,11 @@ void KmsDisplay::checkConnector() {
 cv::Mat KmsDisplay::snapshot() {
     cv::Mat out;
     if (!up_ || !renderer_) return out;
+    // Drawing into a device that has gone can crash (requestFrame()).
+    if (ownership(device_->fd()) == ENODEV) {
+        fault("Failed to read the output image back from " + device_->path() + ": " + errnoText(ENODEV), true);
+        return out;
+    }
     try {
         // Drawn again into the back buffer and read before any swap: the
         // buffers on screen are never read (they may be tiled, or busy).

@@ -25,14 +25,27 @@
 // Faults keep the display object alive and are retried with back-off
 // (250 ms doubling to 8 s), each new problem logged once as
 // "Failed to ...: <strerror>":
-//   EACCES / EPERM  DRM master lost (another program took the display):
-//                   the device is closed and opened again, which makes us
-//                   master again once the other program lets go;
+//   EACCES          DRM master lost (another program took the display; the
+//                   kernel refuses commits from anyone but the master with
+//                   EACCES, EPERM is taken alike): the device is closed and
+//                   opened again, which makes us master again once the other
+//                   program lets go. While it holds on, a retry is an open
+//                   and one ioctl: mastership is asked for before anything
+//                   is built on the device;
 //   EBUSY           the kernel still has a commit in progress: the same
-//                   frame is committed again shortly;
-//   ENODEV          the device went away: closed, reopened later;
+//                   frame is committed again shortly (2 ms doubling to 1 s),
+//                   logged once, the display staying up;
+//   ENODEV          the device went away: closed, and the cards looked at
+//                   again at each retry (a card plugged back in may come
+//                   back under another node);
 //   other errors    (a connector that vanished, a mode that is gone) the
 //                   pipeline is chosen and set up again.
+// Before each frame (and in checkConnector()) one ioctl asks whether the
+// device is still there and ours: nothing is drawn into a device that has
+// gone, which Mesa's software path (kms_swrast, seen on virtio-gpu) does not
+// survive, and a display taken by another program is noticed even while no
+// frame is asked for. A device that goes away in the middle of a
+// frame is not covered by this.
 // A connector that is unplugged and plugged again (seen by checkConnector(),
 // once a second from the daemon) gets a full set-up, with the preferred
 // mode of whatever is now plugged in.
@@ -99,7 +112,8 @@ public:
     std::optional<uint64_t> retryAtUsec() const { return retryAt_; }
     void retry();
     // Looks at the connector's state without probing it; a reconnection
-    // schedules a new set-up.
+    // schedules a new set-up. A device that has gone, or that another
+    // program took, takes the display down as a failed commit would.
     void checkConnector();
     // The frame as it would be drawn now, read back (BGR8); empty while down.
     cv::Mat snapshot();

@@ -102,11 +102,13 @@ if(fuzz_program)
 endif()
 
 # Real kernel drivers in a qemu guest (scripts/vm/run-in-vm): vivid as the
-# camera of the V4L2 source and of keystoned, virtio-gpu as the display. The
-# guest runs this build's programs under Debian's x86-64 kernel, so native
-# x86-64 builds only; the scripts skip (77) without qemu or a kernel to
-# fetch. RUN_SERIAL: a TCG guest takes a whole core, and two at once starve
-# each other.
+# camera of the V4L2 source and of keystoned, virtio-gpu as the display of
+# keystoned's listing and of test_drivers' KMS tests (set-up, flips, and the
+# faults: lost DRM master, EBUSY, the card unplugged), which must not skip
+# there. The guest runs this build's programs under Debian's x86-64 kernel,
+# so native x86-64 builds only; the scripts skip (77) without qemu or a
+# kernel to fetch. RUN_SERIAL: a TCG guest takes a whole core, and two at
+# once starve each other.
 if(NOT CMAKE_CROSSCOMPILING AND CMAKE_SYSTEM_PROCESSOR MATCHES "^(x86_64|AMD64)$")
   if(KEYSTONE_V4L2)
     add_executable(vivid_frames ${CMAKE_CURRENT_SOURCE_DIR}/vm/vivid_frames.cpp)

@@ -1,12 +1,15 @@
 #!/bin/sh
 # The guest half of tests/vm/kms_virtio_gpu.sh, run as root in the qemu
 # guest of scripts/vm/run-in-vm, which has a virtio-gpu-pci device:
-# virtio-gpu's KMS device, then keystoned --list-displays on it.
+# virtio-gpu's KMS device, keystoned --list-displays on it, then the KMS
+# tests of test_drivers, none of which may skip here.
 #
-# usage: kms_virtio_gpu_guest.sh BIN   (BIN: keystoned)
+# usage: kms_virtio_gpu_guest.sh BIN   (BIN: keystoned, test_drivers)
 set -u
 bin=$1
 fail() { echo "FAIL: $*"; exit 1; }
+# Seconds since the guest booted, to see where a slow run spends its time.
+step() { echo "guest [$(cut -d" " -f1 /proc/uptime) s]: $*"; }
 
 modprobe virtio-gpu || fail "modprobe virtio-gpu"
 # The card node appears once the driver has bound the PCI device.
@@ -20,7 +23,24 @@ done
 status=$(cat /sys/class/drm/card0-Virtual-1/status 2>/dev/null)
 [ "$status" = connected ] || fail "virtio-gpu's Virtual-1 connector is '${status:-missing}', not connected"
 
+step "keystoned --list-displays"
 "$bin/keystoned" --list-displays >/tmp/displays 2>&1 || fail "keystoned --list-displays: $(cat /tmp/displays)"
 cat /tmp/displays
 grep -q 'Virtual-1' /tmp/displays || fail "keystoned --list-displays does not list Virtual-1"
-echo "guest: ok"
+
+# vgem, a second (render-only) card after virtio-gpu's, provides the fence
+# with which the EBUSY test holds a commit in flight. The unplug test may
+# remove virtio-gpu's PCI device here: the guest is thrown away after.
+modprobe vgem || fail "modprobe vgem"
+step "test_drivers --gtest_filter='Kms*'"
+KEYSTONE_TEST_KMS_UNPLUG=1 "$bin/test_drivers" --gtest_filter='Kms*' >/tmp/gtest.log 2>&1
+rc=$?
+cat /tmp/gtest.log
+[ $rc -eq 0 ] || fail "test_drivers --gtest_filter='Kms*' exited $rc"
+grep '^\[  SKIPPED \] Kms' /tmp/gtest.log && fail "KMS tests skipped on a machine with a card"
+for t in KmsDevice.DescribesTheRealCards KmsDisplay.SetsTheModeAndFlips \
+    KmsDisplayFaults.LosesTheMasterAndTakesItBack KmsDisplayFaults.CommitsAgainWhileTheKernelIsBusy \
+    KmsDisplayFaults.SurvivesTheCardBeingUnplugged; do
+    grep -q "^\[       OK \] $t " /tmp/gtest.log || fail "$t did not pass"
+done
+step "ok"
