@@ -1,7 +1,7 @@
 # The renderer layer: the renderer interface with its CPU (OpenCV) and
 # EGL/GLES implementations, and the content sources. The CPU renderer and the
-# content sources need only OpenCV; the GL renderer is behind KEYSTONE_GL,
-# its GBM platform behind KEYSTONE_KMS.
+# content sources need only OpenCV; the GL renderer (with dma-buf import of
+# content) is behind KEYSTONE_GL, its GBM platform behind KEYSTONE_KMS.
 add_library(keystone_gl STATIC
   content.cpp
   cpu_renderer.cpp
@@ -11,7 +11,7 @@ target_link_libraries(keystone_gl PUBLIC keystone_vision opencv_core opencv_imgp
 
 if(KEYSTONE_GL)
   pkg_check_modules(KEYSTONE_EGL REQUIRED IMPORTED_TARGET egl glesv2)
-  target_sources(keystone_gl PRIVATE egl_context.cpp gl_objects.cpp gl_renderer.cpp)
+  target_sources(keystone_gl PRIVATE dmabuf_image.cpp egl_context.cpp gl_objects.cpp gl_renderer.cpp)
   target_link_libraries(keystone_gl PUBLIC PkgConfig::KEYSTONE_EGL)
   target_compile_definitions(keystone_gl PUBLIC KEYSTONE_HAVE_EGL=1)
   if(KEYSTONE_KMS)

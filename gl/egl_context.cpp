@@ -16,11 +16,11 @@
 #endif
 
 namespace keystone::gl {
-namespace {
 
 std::string eglErrorText() {
     const EGLint e = eglGetError();
     switch (e) {
+    case EGL_SUCCESS: return "EGL_SUCCESS (no error reported)";
     case EGL_NOT_INITIALIZED: return "EGL_NOT_INITIALIZED";
     case EGL_BAD_ACCESS: return "EGL_BAD_ACCESS";
     case EGL_BAD_ALLOC: return "EGL_BAD_ALLOC";
@@ -39,6 +39,8 @@ std::string eglErrorText() {
     }
     }
 }
+
+namespace {
 
 [[noreturn]] void fail(const std::string& what) { throw std::runtime_error(what + ": " + eglErrorText()); }
 
@@ -224,6 +226,10 @@ void EglContext::swapBuffers() const {
 bool EglContext::hasGlExtension(std::string_view name) const {
     makeCurrent();
     return hasToken(reinterpret_cast<const char*>(glGetString(GL_EXTENSIONS)), name);
+}
+
+bool EglContext::hasEglExtension(std::string_view name) const {
+    return hasToken(eglQueryString(display_, EGL_EXTENSIONS), name);
 }
 
 std::string EglContext::describe() const {

@@ -46,6 +46,8 @@ public:
     int glesMajorVersion() const { return glesMajor_; }
     // True when the GL extension string of the context names `name`.
     bool hasGlExtension(std::string_view name) const;
+    // True when the display's EGL extension string names `name`.
+    bool hasEglExtension(std::string_view name) const;
     // "OpenGL ES 3.2 Mesa 22.3.6 (llvmpipe ...)" - for logs and --list.
     std::string describe() const;
 
@@ -61,5 +63,9 @@ private:
     EGLSurface surface_ = EGL_NO_SURFACE;
     int glesMajor_ = 0;
 };
+
+// The name of the calling thread's last EGL error ("EGL_BAD_MATCH"); reads
+// and so clears it.
+std::string eglErrorText();
 
 }  // namespace keystone::gl

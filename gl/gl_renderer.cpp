@@ -2,6 +2,7 @@
 
 #include <EGL/egl.h>
 #include <GLES2/gl2.h>
+#include <GLES2/gl2ext.h>
 
 #include <algorithm>
 #include <cstring>
@@ -61,7 +62,12 @@ void main() {
 // highp: ESSL 1.00 declares samplers lowp by default and texture2D returns
 // the sampler's precision, which drivers that lower mediump to fp16
 // (llvmpipe does) would round a float map to 1/4 px at 256..512.
+// EXTERNAL_CONTENT samples an image bound to GL_TEXTURE_EXTERNAL_OES; its
+// #extension must come before any declaration.
 const char* const kFragmentShader = R"(
+#ifdef EXTERNAL_CONTENT
+#extension GL_OES_EGL_image_external : require
+#endif
 #ifdef GL_FRAGMENT_PRECISION_HIGH
 precision highp float;
 #define MAP_PRECISION highp
@@ -69,7 +75,21 @@ precision highp float;
 precision mediump float;
 #define MAP_PRECISION mediump
 #endif
+#ifdef EXTERNAL_CONTENT
+uniform samplerExternalOES u_content;
+#else
 uniform sampler2D u_content;
+#endif
+#ifdef EDGE_FADE
+// BORDER_CONSTANT for content without a black border (gl_renderer.hpp):
+// with x = tc W - 0.5 the content pixel, clamp(min(x + 1, W - x), 0, 1)
+// per axis.
+uniform vec2 u_contentSize;
+float edgeFade(vec2 tc) {
+    vec2 w = clamp(min(tc, 1.0 - tc) * u_contentSize + 0.5, 0.0, 1.0);
+    return w.x * w.y;
+}
+#endif
 #ifdef BLEND_MASK
 uniform sampler2D u_mask;
 #endif
@@ -95,10 +115,15 @@ varying vec3 v_content;
 void main() {
 #ifdef MAP_WARP
     vec2 m = mapAt(v_out);
-    vec3 c = texture2D(u_content, m * u_mapToContent.xy + u_mapToContent.zw).rgb;
+    vec2 tc = m * u_mapToContent.xy + u_mapToContent.zw;
+    vec3 c = texture2D(u_content, tc).rgb;
     if (m.x < 0.0 || m.y < 0.0) c = vec3(0.0);
 #else
-    vec3 c = texture2D(u_content, v_content.xy / v_content.z).rgb;
+    vec2 tc = v_content.xy / v_content.z;
+    vec3 c = texture2D(u_content, tc).rgb;
+#endif
+#ifdef EDGE_FADE
+    c *= edgeFade(tc);
 #endif
 #ifdef BLEND_MASK
     c *= texture2D(u_mask, v_out).r;
@@ -198,10 +223,11 @@ void GlRenderer::init() {
         usePbo_ = mapBufferRange_ && unmapBuffer_;
     }
 
-    for (int mask = 0; mask < 2; ++mask) {
-        homography_[mask] = buildWarpProgram(false, mask == 1);
-        map_[mask] = buildWarpProgram(true, mask == 1);
-    }
+    // The uploaded content's programs now, so a shader the driver rejects
+    // fails construction; the imported ones when first drawn.
+    for (int map = 0; map < 2; ++map)
+        for (int mask = 0; mask < 2; ++mask) warpProgram(ContentKind::Uploaded, map == 1, mask == 1);
+    dmaBufs_.emplace(*ctx_, options_.dmaBufTarget, options_.dmaBufCacheSize);
 
     const GLfloat quad[] = {-1, -1, 1, -1, -1, 1, 1, 1};
     quad_ = makeBuffer();
@@ -213,15 +239,19 @@ void GlRenderer::init() {
     checkGl("GlRenderer init");
 }
 
-GlRenderer::WarpProgram GlRenderer::buildWarpProgram(bool mapWarp, bool blendMask) const {
+GlRenderer::WarpProgram GlRenderer::buildWarpProgram(ContentKind kind, bool mapWarp, bool blendMask) const {
+    const bool imported = kind != ContentKind::Uploaded;
     std::string defines;
+    if (imported) defines += "#define EDGE_FADE 1\n";
+    if (kind == ContentKind::ImportedExternal) defines += "#define EXTERNAL_CONTENT 1\n";
     if (blendMask) defines += "#define BLEND_MASK 1\n";
     if (mapWarp) {
         defines += "#define MAP_WARP 1\n";
         if (mapEncoding_ == MapEncoding::Rg32f) defines += "#define MAP_RG 1\n";
         else if (mapEncoding_ == MapEncoding::LaFloat) defines += "#define MAP_LA 1\n";
     }
-    if (options_.target == Target::Surface) defines += "#define SWAP_RB 1\n";
+    // Uploaded texels hold B, G, R; imported images sample as R, G, B.
+    if ((options_.target == Target::Surface) != imported) defines += "#define SWAP_RB 1\n";
     WarpProgram w;
     w.program = buildProgram(defines, kVertexShader, kFragmentShader);
     const GLuint p = w.program.get();
@@ -232,11 +262,18 @@ GlRenderer::WarpProgram GlRenderer::buildWarpProgram(bool mapWarp, bool blendMas
     w.ndcToContent = glGetUniformLocation(p, "u_ndcToContent");
     w.ndcToOut = glGetUniformLocation(p, "u_ndcToOut");
     w.mapToContent = glGetUniformLocation(p, "u_mapToContent");
+    w.contentSize = glGetUniformLocation(p, "u_contentSize");
+    return w;
+}
+
+const GlRenderer::WarpProgram& GlRenderer::warpProgram(ContentKind kind, bool mapWarp, bool blendMask) {
+    WarpProgram& w = programs_[static_cast<std::size_t>(kind)][mapWarp ? 1 : 0][blendMask ? 1 : 0];
+    if (!w.program) w = buildWarpProgram(kind, mapWarp, blendMask);
     return w;
 }
 
 void GlRenderer::ensureContentTextures(cv::Size size) {
-    if (size == contentSize_ && content_[0]) return;
+    if (size == uploadSize_ && content_[0]) return;
     // Both slots, with their black border (a zero fill once; uploads only
     // ever write the interior).
     const cv::Size full(size.width + 2 * kBorder, size.height + 2 * kBorder);
@@ -254,7 +291,7 @@ void GlRenderer::ensureContentTextures(cv::Size size) {
         setTextureParams(GL_LINEAR);
         glTexImage2D(GL_TEXTURE_2D, 0, GL_RGBA, full.width, full.height, 0, GL_RGBA, GL_UNSIGNED_BYTE, zeros.data());
     }
-    contentSize_ = size;
+    uploadSize_ = size;
     checkGl("allocating the content textures");
 }
 
@@ -298,7 +335,37 @@ void GlRenderer::setContent(const cv::Mat& content) {
     ensureContentTextures(content.size());
     current_ = (current_ + 1) % 2;
     uploadContent(content_[static_cast<std::size_t>(current_)].get(), content);
+    contentKind_ = ContentKind::Uploaded;
+    contentSize_ = content.size();
     hasContent_ = true;
+}
+
+void GlRenderer::setDmaBufContent(const DmaBufFrame& frame) {
+    ctx_->makeCurrent();
+    const DmaBufImages::Bound bound = dmaBufs_->acquire(frame);
+    contentKind_ = bound.external ? ContentKind::ImportedExternal : ContentKind::Imported2D;
+    importedTexture_ = bound.texture;
+    contentSize_ = cv::Size(frame.width, frame.height);
+    hasContent_ = true;
+}
+
+void GlRenderer::forgetDmaBuf(const DmaBufFrame& frame) {
+    ctx_->makeCurrent();
+    dmaBufs_->forget(frame);
+    dropContentIfForgotten();
+}
+
+void GlRenderer::forgetDmaBufs() {
+    ctx_->makeCurrent();
+    dmaBufs_->clear();
+    dropContentIfForgotten();
+}
+
+void GlRenderer::dropContentIfForgotten() {
+    if (contentKind_ != ContentKind::Uploaded && !dmaBufs_->holds(importedTexture_)) {
+        hasContent_ = false;
+        importedTexture_ = 0;
+    }
 }
 
 void GlRenderer::setHomography(const Eigen::Matrix3d& H_out_in) {
@@ -387,29 +454,37 @@ void GlRenderer::draw(cv::Size out) {
     glClear(GL_COLOR_BUFFER_BIT);
 
     if (hasContent_) {
-        const WarpProgram& w = (mapMode_ ? map_ : homography_)[hasMask_ ? 1 : 0];
+        const WarpProgram& w = warpProgram(contentKind_, mapMode_, hasMask_);
+        const int border = contentKind_ == ContentKind::Uploaded ? kBorder : 0;
         glUseProgram(w.program.get());
         // Output texcoord of a fragment: (n + 1) / 2, flipped in y on a
         // window surface so texture row 0 is the image's top row.
         glUniform4f(w.ndcToOut, 0.5f, flipY ? -0.5f : 0.5f, 0.5f, 0.5f);
         if (mapMode_) {
             // Content pixel m -> texcoord (m + border + 0.5) / (size + 2 border).
-            const float tw = static_cast<float>(contentSize_.width + 2 * kBorder);
-            const float th = static_cast<float>(contentSize_.height + 2 * kBorder);
-            glUniform4f(w.mapToContent, 1.0f / tw, 1.0f / th, (kBorder + 0.5f) / tw, (kBorder + 0.5f) / th);
+            const float tw = static_cast<float>(contentSize_.width + 2 * border);
+            const float th = static_cast<float>(contentSize_.height + 2 * border);
+            const float b = static_cast<float>(border);
+            glUniform4f(w.mapToContent, 1.0f / tw, 1.0f / th, (b + 0.5f) / tw, (b + 0.5f) / th);
             glActiveTexture(GL_TEXTURE2);
             glBindTexture(GL_TEXTURE_2D, mapTexture_.get());
         } else {
             const Eigen::Matrix3f M =
-                ndcToContentTexcoord(H_out_in_, contentSize_, out, flipY, kBorder).cast<float>();
+                ndcToContentTexcoord(H_out_in_, contentSize_, out, flipY, border).cast<float>();
             glUniformMatrix3fv(w.ndcToContent, 1, GL_FALSE, M.data());  // both column-major
         }
         if (hasMask_) {
             glActiveTexture(GL_TEXTURE1);
             glBindTexture(GL_TEXTURE_2D, maskTexture_.get());
         }
+        if (border == 0)
+            glUniform2f(w.contentSize, static_cast<float>(contentSize_.width), static_cast<float>(contentSize_.height));
         glActiveTexture(GL_TEXTURE0);
-        glBindTexture(GL_TEXTURE_2D, content_[static_cast<std::size_t>(current_)].get());
+        if (contentKind_ == ContentKind::Uploaded)
+            glBindTexture(GL_TEXTURE_2D, content_[static_cast<std::size_t>(current_)].get());
+        else
+            glBindTexture(contentKind_ == ContentKind::ImportedExternal ? GL_TEXTURE_EXTERNAL_OES : GL_TEXTURE_2D,
+                          importedTexture_);
 
         glBindBuffer(GL_ARRAY_BUFFER, quad_.get());
         glEnableVertexAttribArray(0);

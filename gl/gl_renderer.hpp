@@ -24,6 +24,16 @@
 //   natively; VC4 and llvmpipe would convert RGB888 internally anyway) and come back from glReadPixels(RGBA) as B, G, R, A, i.e. BGRA
 //   with no swizzle; a window surface (real RGB scan-out) swaps R and B in
 //   the shader instead.
+// - dma-buf content (setDmaBufContent, dmabuf_image.hpp): the buffer is
+//   sampled in place through an EGLImage, so it has no black border; the
+//   shader applies BORDER_CONSTANT itself. OpenCV's bilinear sample at
+//   content position x blends the four neighbours, black outside
+//   [0, W-1]; CLAMP_TO_EDGE repeats the edge instead, and the two differ
+//   exactly by the factor clamp(min(x + 1, W - x), 0, 1) per axis (1 inside,
+//   1/2 on the content's edge at x = -0.5 or W - 0.5, 0 a pixel further
+//   out), by which the shader multiplies. An imported RGB image samples as
+//   its true colours (R in .r), not as the uploaded B, G, R bytes, so the
+//   R/B swap is the other way round than for uploaded content.
 #pragma once
 
 #include <Eigen/Core>
@@ -31,6 +41,7 @@
 #include <opencv2/core.hpp>
 #include <optional>
 
+#include "gl/dmabuf_image.hpp"
 #include "gl/egl_context.hpp"
 #include "gl/gl_objects.hpp"
 #include "gl/renderer.hpp"
@@ -49,6 +60,10 @@ public:
         MapEncoding mapEncoding = MapEncoding::Auto;
         // Upload content through a pixel unpack buffer (GLES3 only).
         bool pixelUnpackBuffer = true;
+        // dma-buf content: the texture target images are bound to, and how
+        // many imported buffers stay cached (more than a producer's ring).
+        DmaBufImages::Target dmaBufTarget = DmaBufImages::Target::Auto;
+        std::size_t dmaBufCacheSize = 8;
     };
 
     // Renders with `context`, which must outlive the renderer.
@@ -74,14 +89,44 @@ public:
     // The map encoding in use (never Auto).
     MapEncoding mapEncoding() const { return mapEncoding_; }
 
+    // What this context offers for dma-buf content: check import (and the
+    // format) before setDmaBufContent, and fall back to setContent with
+    // mapped pixels where it is not offered.
+    const DmaBufSupport& dmaBufSupport() const { return dmaBufs_->support(); }
+    // The content frame as a dma-buf, sampled where it lies, with the same
+    // warp, pixel centres and black outside as setContent. The buffer is
+    // imported on first sight and cached (DmaBufImages), so a ring of
+    // buffers costs one import each, and every call shows what the buffer
+    // holds at the next draw. The producer must have finished writing it
+    // (the kernel's implicit fences do that where the exporter attaches
+    // them) and must not write it again until a frame drawn from another
+    // buffer has completed (finish(), or that frame's page flip).
+    // Throws std::invalid_argument for a malformed description and
+    // std::runtime_error, naming the reason, when this context offers no
+    // import or the driver refuses the buffer; the content is unchanged
+    // then.
+    void setDmaBufContent(const DmaBufFrame& frame);
+    // Drops the cached import of one buffer, or of all (a producer that
+    // frees its buffers); content showing a dropped buffer is cleared.
+    void forgetDmaBuf(const DmaBufFrame& frame);
+    void forgetDmaBufs();
+    // eglCreateImageKHR calls so far, and the imports cached now.
+    std::size_t dmaBufImports() const { return dmaBufs_->imports(); }
+    std::size_t dmaBufsCached() const { return dmaBufs_->cached(); }
+
 private:
+    // Where the content comes from; each needs its own shader variant.
+    enum class ContentKind { Uploaded, Imported2D, ImportedExternal };
     struct WarpProgram {
         Program program;
-        GLint ndcToContent = -1, ndcToOut = -1, mapToContent = -1;
+        GLint ndcToContent = -1, ndcToOut = -1, mapToContent = -1, contentSize = -1;
     };
 
     void init();
-    WarpProgram buildWarpProgram(bool mapWarp, bool blendMask) const;
+    WarpProgram buildWarpProgram(ContentKind kind, bool mapWarp, bool blendMask) const;
+    // The program for a draw, built on first use for imported content.
+    const WarpProgram& warpProgram(ContentKind kind, bool mapWarp, bool blendMask);
+    void dropContentIfForgotten();
     void ensureContentTextures(cv::Size size);
     void ensureTarget(cv::Size out);
     void uploadContent(GLuint texture, const cv::Mat& content);
@@ -99,15 +144,20 @@ private:
     MapEncoding mapEncoding_ = MapEncoding::Rgba8;
     bool usePbo_ = false;
 
-    // [0]: without, [1]: with the blend mask (no texture fetch when unused).
-    std::array<WarpProgram, 2> homography_, map_;
+    // By content kind, then homography / map, then without / with the
+    // blend mask (no texture fetch when unused).
+    std::array<std::array<std::array<WarpProgram, 2>, 2>, 3> programs_;
     Buffer quad_;
 
     std::array<Texture, 2> content_;
     std::array<Buffer, 2> pbo_;
-    int current_ = -1;  // content_ slot holding the latest frame, -1: none
-    cv::Size contentSize_;
+    int current_ = -1;  // content_ slot holding the latest upload, -1: none
+    cv::Size uploadSize_;  // the size content_ is allocated for
+    cv::Size contentSize_;  // the size of the content shown
+    ContentKind contentKind_ = ContentKind::Uploaded;
+    GLuint importedTexture_ = 0;  // owned by dmaBufs_
     bool hasContent_ = false;
+    std::optional<DmaBufImages> dmaBufs_;
     cv::Mat staging_;  // BGRA conversion buffer without a pixel unpack buffer
 
     Eigen::Matrix3d H_out_in_ = Eigen::Matrix3d::Identity();

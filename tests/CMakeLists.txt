@@ -118,4 +118,10 @@ if(NOT CMAKE_CROSSCOMPILING AND CMAKE_SYSTEM_PROCESSOR MATCHES "^(x86_64|AMD64)$
   endif()
   add_test(NAME vm.kms_virtio_gpu COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/vm/kms_virtio_gpu.sh ${CMAKE_BINARY_DIR}/bin)
   set_tests_properties(vm.kms_virtio_gpu PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300 RUN_SERIAL TRUE)
+  # The renderer's dma-buf import on virtio-gpu (kms_swrast), where the
+  # DmaBuf* cases of test_gl that skip on a machine without /dev/dri run.
+  if(TARGET test_gl)
+    add_test(NAME vm.gl_dmabuf COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/vm/gl_dmabuf.sh ${CMAKE_BINARY_DIR}/bin)
+    set_tests_properties(vm.gl_dmabuf PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300 RUN_SERIAL TRUE)
+  endif()
 endif()

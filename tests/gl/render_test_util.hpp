@@ -10,6 +10,7 @@
 #include <opencv2/imgproc.hpp>
 #include <optional>
 #include <string>
+#include <vector>
 
 #include "gl/test_pattern.hpp"
 
@@ -87,6 +88,51 @@ inline Eigen::Matrix3d homographyFromCorners(cv::Size in, const cv::Point2f (&ds
     for (int r = 0; r < 3; ++r)
         for (int c = 0; c < 3; ++c) E(r, c) = H.at<double>(r, c);
     return E;
+}
+
+struct HomographyCase {
+    const char* name;
+    Eigen::Matrix3d H_out_in;
+};
+
+// The homographies of the GL-against-OpenCV comparisons (content 640x360
+// into 854x480 in the renderer tests).
+inline std::vector<HomographyCase> homographyCases(cv::Size in, cv::Size out) {
+    std::vector<HomographyCase> cases;
+    const double cx = (out.width - 1) / 2.0, cy = (out.height - 1) / 2.0;
+    const double ix = (in.width - 1) / 2.0, iy = (in.height - 1) / 2.0;
+    Eigen::Matrix3d toOrigin = Eigen::Matrix3d::Identity(), fromOrigin = Eigen::Matrix3d::Identity();
+    toOrigin(0, 2) = -ix;
+    toOrigin(1, 2) = -iy;
+    fromOrigin(0, 2) = cx;
+    fromOrigin(1, 2) = cy;
+
+    Eigen::Matrix3d sub = Eigen::Matrix3d::Identity();
+    sub(0, 2) = 100.37;
+    sub(1, 2) = 60.71;
+    cases.push_back({"subpixel translation", sub});
+
+    const double a = 17.0 * M_PI / 180.0, s = 1.1;
+    Eigen::Matrix3d rot = Eigen::Matrix3d::Identity();
+    rot.topLeftCorner<2, 2>() << s * std::cos(a), -s * std::sin(a), s * std::sin(a), s * std::cos(a);
+    cases.push_back({"rotation 17 deg, scale 1.1", fromOrigin * rot * toOrigin});
+
+    Eigen::Matrix3d mag = Eigen::Matrix3d::Identity();
+    mag(0, 0) = mag(1, 1) = 2.3;
+    cases.push_back({"magnification 2.3", fromOrigin * mag * toOrigin});
+
+    Eigen::Matrix3d mini = Eigen::Matrix3d::Identity();
+    mini(0, 0) = mini(1, 1) = 0.55;
+    cases.push_back({"minification 0.55", fromOrigin * mini * toOrigin});
+
+    // Keystone: a trapezoid whose top edge is half as long as the bottom.
+    const cv::Point2f trap[4] = {{300, 40}, {560, 50}, {820, 450}, {30, 430}};
+    cases.push_back({"strong perspective (keystone trapezoid)", homographyFromCorners(in, trap)});
+
+    // Perspective in both axes with a rotation.
+    const cv::Point2f twist[4] = {{120, 10}, {780, 110}, {640, 470}, {60, 300}};
+    cases.push_back({"perspective + rotation", homographyFromCorners(in, twist)});
+    return cases;
 }
 
 }  // namespace keystone::gl::testing
