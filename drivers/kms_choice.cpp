@@ -78,7 +78,9 @@ std::variant<std::size_t, ChoiceError> chooseMode(const Card& card, const Connec
         const Mode& m = c.modes[i];
         if (m.width != wanted->width || m.height != wanted->height) continue;
         // Within one size: the refresh asked for (nearest, 59.94 for 60 is
-        // fine, 50 is not), else the highest; progressive wins a tie.
+        // fine, 50 is not), else the display's preferred mode if it has that
+        // size (a faster one may need a pixel clock the board cannot make),
+        // else the highest refresh; progressive wins a tie.
         double score;
         if (wanted->refreshHz) {
             const double off = std::abs(m.refreshHz - *wanted->refreshHz);

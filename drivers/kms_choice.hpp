@@ -10,8 +10,9 @@
 //    one. A configured connector whose status is "unknown" is accepted when
 //    it has modes (composite outputs report no hot-plug state).
 //  - mode: the configured WxH[@Hz] (the closest refresh among that size;
-//    progressive before interlaced), else the connector's preferred mode,
-//    else its first one.
+//    without @Hz the preferred mode where it has that size, else the
+//    highest refresh; progressive before interlaced), else the connector's
+//    preferred mode, else its first one.
 //  - CRTC: one an encoder of the connector can drive, the one driving it
 //    now first (no needless re-routing), that has a suitable plane.
 //  - plane: of the configured type (primary, or overlay) on that CRTC,

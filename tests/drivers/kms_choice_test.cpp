@@ -1,13 +1,12 @@
-// The KMS pipeline choice on descriptions of real devices, written from
-// their `modetest` / drm_info listings:
-//  - a Raspberry Pi 4 (6.1 kernel, vc4-kms-v3d): card0 is v3d, render only;
-//    card1 is vc4 with HDMI-A-1, HDMI-A-2 and Composite-1 (status unknown:
-//    the VEC has no hot-plug detect), one CRTC (pixel valve) per output, a
-//    primary and a cursor plane per CRTC and 16 overlay planes any CRTC
-//    can use, all with IN_FORMATS (linear and Broadcom T-tiled for RGB);
+// The KMS pipeline choice on descriptions of real devices:
+//  - a Raspberry Pi 4 (vc4-kms-v3d) transcribed from a published
+//    `modetest` listing; vc4() says where each part comes from and what was
+//    filled in;
 //  - a virtio-gpu (qemu -device virtio-gpu-pci): Virtual-1 with 1280x800
 //    preferred, one CRTC, a primary plane scanning out XR24 only and a
-//    cursor plane (AR24), no IN_FORMATS.
+//    cursor plane (AR24), no IN_FORMATS. Not transcribed from one listing;
+//    the primary plane 31 refusing AR24 matches the kernel log quoted in
+//    https://github.com/pop-os/cosmic-comp/issues/136.
 #include <gtest/gtest.h>
 
 #include "drivers/kms_choice.hpp"
@@ -16,12 +15,25 @@ namespace keystone::drivers::kms {
 namespace {
 
 constexpr uint64_t kLinear = 0;
+// fourcc_mod_code(BROADCOM, n) of drm_fourcc.h.
 constexpr uint64_t kBroadcomTTiled = 0x0700000000000001ull;
+constexpr uint64_t kBroadcomSand64 = 0x0700000000000003ull;
+constexpr uint64_t kBroadcomSand128 = 0x0700000000000004ull;
+constexpr uint64_t kBroadcomSand256 = 0x0700000000000005ull;
 constexpr uint32_t kRgb565 = fourcc('R', 'G', '1', '6');
 constexpr uint32_t kNv12 = fourcc('N', 'V', '1', '2');
 
+// "XR24" -> its fourcc.
+uint32_t code(const char* name) { return fourcc(name[0], name[1], name[2], name[3]); }
+
 Mode mode(int w, int h, double hz, bool preferred = false, bool interlaced = false) {
     return {std::to_string(w) + "x" + std::to_string(h) + (interlaced ? "i" : ""), w, h, hz, preferred, interlaced};
+}
+
+// A progressive mode as modetest lists it: the refresh from the pixel clock
+// (kHz) and the horizontal and vertical totals.
+Mode timing(int w, int h, int clockKhz, int htotal, int vtotal, bool preferred = false) {
+    return mode(w, h, clockKhz * 1000.0 / (static_cast<double>(htotal) * vtotal), preferred);
 }
 
 Card v3d() {
@@ -32,40 +44,81 @@ Card v3d() {
     return c;
 }
 
+// card1 of a Raspberry Pi 4B (8 GB, Raspberry Pi OS bullseye 2021-10-30,
+// vc4-kms-v3d; the image's 5.10 kernel or the 5.15 the reporter also tried)
+// with a 3440x1440 monitor on HDMI-A-1, from the `modetest` listing in the
+// description of https://github.com/raspberrypi/linux/issues/4695
+// (2021-11-13). Its dmesg initialises v3d on minor 0, so vc4 is card1.
+//
+// Read there:
+//  - encoders 31 (TMDS, on CRTC 76, possible 0x08), 39 (TMDS, 0x10) and 47
+//    (Virtual, the writeback TXP, 0x01);
+//  - connectors 32 HDMI-A-1, connected, 35 modes, encoder 31, and 40
+//    HDMI-A-2, disconnected, no modes, encoder 39. Nothing else: the VEC
+//    (Composite-1) is off by default on a Pi 4, and modetest does not ask
+//    for writeback connectors;
+//  - HDMI-A-1's modes #0 to #4 in full and #5 up to "1920x1080 60.00";
+//  - CRTCs 55, 62 and 69, idle, and 76 with fb 228 at 3440x1440;
+//  - overlay planes 109, 127, 163 and 181 (possible CRTCs 0x3f) and a
+//    cursor plane whose properties start at 201, all with the same 19
+//    formats and the same IN_FORMATS blob: 5 modifiers, decoded below as
+//    modetest decodes them (its "UNKNOWN MODIFIER"s are, from the blob,
+//    SAND128, SAND64 and SAND256).
+// Not readable, filled in:
+//  - modes #6 to #34 are left out. The kernel sorts modes preferred first,
+//    then by area, then by refresh, so none of them has more pixels than
+//    1920x1080; the tests ask only for larger sizes. Mode #5 has the listed
+//    60.00 as its refresh;
+//  - CRTCs 83 and 90: the overlays' 0x3f makes six CRTCs (encoder 39's 0x10
+//    needs a fifth), with the step of 7 of 55 to 76;
+//  - the primary planes 49 to 84, step 7, one per CRTC (vc4 creates a
+//    CRTC's primary plane, its IN_FORMATS blob and four properties just
+//    before the CRTC; the listed planes follow the same pattern with a step
+//    of 6). The atomic state of another Pi 4 (2021) in
+//    https://github.com/raspberrypi/linux/issues/4446 has its first six
+//    planes at these ids, plane 70 (fbcon's) on crtc-3;
+//  - the other overlays, 16 from 91, step 6 (the listed 109 to 181 fall on
+//    it, 181 the last), then one cursor per CRTC from 187 (the listed one is
+//    199, the third); primaries and cursors possible on their own CRTC
+//    only, and with the formats and IN_FORMATS of the listed planes (vc4
+//    gives every plane the same).
 Card vc4() {
     Card c;
     c.path = "/dev/dri/card1";
     c.driver = "vc4";
     c.atomic = true;
-    c.crtcs = {{95, true}, {103, false}, {111, false}};  // pixel valves: HDMI0, HDMI1, VEC
-    c.encoders = {{94, 0x1, 95}, {102, 0x2, 0}, {110, 0x4, 0}};
+    c.crtcs = {{55, false}, {62, false}, {69, false}, {76, true}, {83, false}, {90, false}};
+    c.encoders = {{31, 0x08, 76}, {39, 0x10, 0}, {47, 0x01, 0}};
     Connector hdmi1{32, "HDMI-A-1", ConnectorStatus::Connected,
-                    {mode(1920, 1080, 60.0, true), mode(1920, 1080, 59.94), mode(1920, 1080, 50.0),
-                     mode(3840, 2160, 30.0), mode(1280, 720, 60.0), mode(1280, 720, 50.0), mode(1280, 720, 59.94),
-                     mode(720, 576, 50.0), mode(720, 480, 59.94), mode(640, 480, 60.0)},
-                    {94},
-                    94};
-    Connector hdmi2{42, "HDMI-A-2", ConnectorStatus::Disconnected, {}, {102}, 0};
-    Connector composite{52, "Composite-1", ConnectorStatus::Unknown, {mode(720, 480, 59.94, true, true)}, {110}, 0};
-    c.connectors = {hdmi1, hdmi2, composite};
+                    {timing(3440, 1440, 319890, 3600, 1481, true),  // #0, 60.00
+                     timing(3440, 1440, 533120, 3600, 1481),        // #1, 99.99
+                     timing(3440, 1440, 533090, 3600, 1481),        // #2, 99.99
+                     timing(2560, 1440, 241500, 2720, 1481),        // #3, 59.95
+                     timing(2560, 1080, 184400, 2720, 1130),        // #4, 59.99 (userdef)
+                     mode(1920, 1080, 60.0)},                       // #5
+                    {31},
+                    31};
+    Connector hdmi2{40, "HDMI-A-2", ConnectorStatus::Disconnected, {}, {39}, 0};
+    c.connectors = {hdmi1, hdmi2};
 
-    const std::vector<uint32_t> formats{kXrgb8888, kArgb8888, fourcc('A', 'B', '2', '4'), fourcc('X', 'B', '2', '4'),
-                                        kRgb565, fourcc('B', 'G', '1', '6'), kNv12, fourcc('Y', 'U', '1', '2')};
+    std::vector<uint32_t> formats;
+    for (const char* f : {"XR24", "AR24", "AB24", "XB24", "RG16", "BG16", "AR15", "XR15", "RG24", "BG24", "YU16",
+                          "YV16", "YU12", "YV12", "NV12", "NV21", "NV16", "NV61", "P030"})
+        formats.push_back(code(f));
+    std::map<uint32_t, std::vector<uint64_t>> modifiers;
+    for (const char* f : {"XR24", "AR24", "AB24", "XB24", "RG16", "BG16", "AR15", "XR15"})
+        modifiers[code(f)] = {kBroadcomTTiled, kLinear};
+    for (const char* f : {"RG24", "BG24", "YU16", "YV16", "YU12", "YV12", "NV16", "NV61"})
+        modifiers[code(f)] = {kLinear};
+    for (const char* f : {"NV12", "NV21"})
+        modifiers[code(f)] = {kBroadcomSand128, kBroadcomSand64, kBroadcomSand256, kLinear};
+    modifiers[code("P030")] = {kBroadcomSand128};
     auto plane = [&](uint32_t id, PlaneType type, uint32_t crtcs) {
-        Plane p{id, type, crtcs, formats, true, {}};
-        p.modifiers[kXrgb8888] = {kLinear, kBroadcomTTiled};
-        p.modifiers[kArgb8888] = {kLinear, kBroadcomTTiled};
-        p.modifiers[kNv12] = {kLinear, 0x0700000000000004ull /* SAND128 */};
-        return p;
+        return Plane{id, type, crtcs, formats, true, modifiers};
     };
-    // Per CRTC a primary and a cursor plane (created with the CRTC), then
-    // the overlay planes shared by all three.
-    uint32_t id = 33;
-    for (uint32_t crtc = 0; crtc < 3; ++crtc) {
-        c.planes.push_back(plane(id++, PlaneType::Primary, 1u << crtc));
-        c.planes.push_back(plane(id++, PlaneType::Cursor, 1u << crtc));
-    }
-    for (int i = 0; i < 16; ++i) c.planes.push_back(plane(id++, PlaneType::Overlay, 0x7));
+    for (uint32_t i = 0; i < 6; ++i) c.planes.push_back(plane(49 + 7 * i, PlaneType::Primary, 1u << i));
+    for (uint32_t i = 0; i < 16; ++i) c.planes.push_back(plane(91 + 6 * i, PlaneType::Overlay, 0x3f));
+    for (uint32_t i = 0; i < 6; ++i) c.planes.push_back(plane(187 + 6 * i, PlaneType::Cursor, 1u << i));
     return c;
 }
 
@@ -104,16 +157,18 @@ TEST(KmsChoice, RaspberryPi4PreferredModeOnHdmi1SkippingTheRenderOnlyCard) {
     EXPECT_EQ(c.card, 1u);
     const Card& card = cards[c.card];
     EXPECT_EQ(card.connectors[c.connector].name, "HDMI-A-1");
+    EXPECT_EQ(c.mode, 0u);  // the preferred one, not the 99.99 Hz modes of the same size
     const Mode& m = card.connectors[c.connector].modes[c.mode];
-    EXPECT_EQ(m.width, 1920);
-    EXPECT_EQ(m.height, 1080);
-    EXPECT_DOUBLE_EQ(m.refreshHz, 60.0);
-    EXPECT_EQ(card.crtcs[c.crtc].id, 95u);  // the one already driving HDMI-A-1
+    EXPECT_EQ(m.width, 3440);
+    EXPECT_EQ(m.height, 1440);
+    EXPECT_NEAR(m.refreshHz, 60.0, 0.005);
+    EXPECT_EQ(card.crtcs[c.crtc].id, 76u);  // the only one encoder 31 reaches, driving HDMI-A-1 now
     EXPECT_EQ(card.planes[c.plane].type, PlaneType::Primary);
-    EXPECT_EQ(card.planes[c.plane].id, 33u);
+    EXPECT_EQ(card.planes[c.plane].id, 70u);  // CRTC 76's own primary plane
     EXPECT_EQ(c.format, kXrgb8888);
-    EXPECT_EQ(c.modifiers, (std::vector<uint64_t>{kLinear, kBroadcomTTiled}));
-    EXPECT_EQ(describeChoice(cards, c), "/dev/dri/card1 HDMI-A-1 1920x1080@60.00 on CRTC 95, primary plane 33 XR24 (2 modifiers)");
+    EXPECT_EQ(c.modifiers, (std::vector<uint64_t>{kBroadcomTTiled, kLinear}));  // in IN_FORMATS' order
+    EXPECT_EQ(describeChoice(cards, c),
+              "/dev/dri/card1 HDMI-A-1 3440x1440@60.00 on CRTC 76, primary plane 70 XR24 (2 modifiers)");
 }
 
 TEST(KmsChoice, VirtioGpuPreferredModeAndPrimaryPlaneNotTheCursor) {
@@ -130,29 +185,31 @@ TEST(KmsChoice, VirtioGpuPreferredModeAndPrimaryPlaneNotTheCursor) {
 
 TEST(KmsChoice, ConfiguredModeWithAndWithoutRefresh) {
     const std::vector<Card> cards{v3d(), vc4()};
+    // The index of the chosen mode among HDMI-A-1's (the listing's #n).
     auto chosen = [&](const std::string& text) {
         DisplayRequest r;
         r.mode = parseModeRequest(text);
         EXPECT_TRUE(r.mode) << text;
-        const DisplayChoice c = ok(chooseDisplay(cards, r));
-        return cards[1].connectors[c.connector].modes[c.mode];
+        return ok(chooseDisplay(cards, r)).mode;
     };
-    EXPECT_DOUBLE_EQ(chosen("1280x720@50").refreshHz, 50.0);
-    EXPECT_DOUBLE_EQ(chosen("1280x720@59.94").refreshHz, 59.94);
-    EXPECT_DOUBLE_EQ(chosen("1280x720@60").refreshHz, 60.0);  // 60.00 is nearer than 59.94
-    EXPECT_DOUBLE_EQ(chosen("1280x720").refreshHz, 60.0);     // the highest refresh of that size
-    EXPECT_DOUBLE_EQ(chosen("3840x2160").refreshHz, 30.0);
-    EXPECT_EQ(chosen("720x576").height, 576);
+    EXPECT_EQ(chosen("3440x1440"), 0u);      // the preferred timing wins within its size
+    EXPECT_EQ(chosen("3440x1440@60"), 0u);
+    EXPECT_EQ(chosen("3440x1440@100"), 1u);  // 99.992 (533.12 MHz) is nearer than 99.987
+    EXPECT_EQ(chosen("3440x1440@99.98"), 2u);
+    EXPECT_EQ(chosen("2560x1440"), 3u);
+    EXPECT_EQ(chosen("2560x1440@59.94"), 3u);  // 59.95 is within half a hertz
+    EXPECT_EQ(chosen("2560x1080@60"), 4u);
 
     DisplayRequest bad;
-    bad.mode = ModeRequest{1024, 768, 60.0};
-    EXPECT_EQ(error(chooseDisplay(cards, bad)).rfind("connector HDMI-A-1 on /dev/dri/card1 has no mode 1024x768@60 "
-                                                     "(modes: 1920x1080@60.00, 1920x1080@59.94",
+    bad.mode = ModeRequest{3840, 2160, 60.0};
+    EXPECT_EQ(error(chooseDisplay(cards, bad)).rfind("connector HDMI-A-1 on /dev/dri/card1 has no mode 3840x2160@60 "
+                                                     "(modes: 3440x1440@60.00, 3440x1440@99.99, 3440x1440@99.99, "
+                                                     "2560x1440@59.95, 2560x1080@59.99",
                                                      0),
               0u)
         << error(chooseDisplay(cards, bad));
-    bad.mode = ModeRequest{1280, 720, 30.0};  // the size exists, the rate does not
-    EXPECT_NE(error(chooseDisplay(cards, bad)).find("has no mode 1280x720@30"), std::string::npos);
+    bad.mode = ModeRequest{3440, 1440, 50.0};  // the size exists, the rate does not
+    EXPECT_NE(error(chooseDisplay(cards, bad)).find("has no mode 3440x1440@50 "), std::string::npos);
 }
 
 TEST(KmsChoice, DisconnectedConnectorsAreSkipped) {
@@ -160,12 +217,12 @@ TEST(KmsChoice, DisconnectedConnectorsAreSkipped) {
     card.connectors[0].status = ConnectorStatus::Disconnected;
     card.connectors[0].modes.clear();
     card.connectors[1].status = ConnectorStatus::Connected;
-    card.connectors[1].modes = {mode(1280, 720, 60.0, true)};
+    card.connectors[1].modes = {mode(1920, 1080, 60.0, true)};
     const std::vector<Card> cards{v3d(), card};
     const DisplayChoice c = ok(chooseDisplay(cards, {}));
     EXPECT_EQ(card.connectors[c.connector].name, "HDMI-A-2");
-    EXPECT_EQ(card.crtcs[c.crtc].id, 103u);  // HDMI1's pixel valve, not the busy one
-    EXPECT_EQ(card.planes[c.plane].id, 35u);  // its own primary plane
+    EXPECT_EQ(card.crtcs[c.crtc].id, 83u);    // encoder 39's, not the busy 76
+    EXPECT_EQ(card.planes[c.plane].id, 77u);  // its own primary plane
 
     DisplayRequest r;
     r.connector = "HDMI-A-1";
@@ -175,15 +232,24 @@ TEST(KmsChoice, DisconnectedConnectorsAreSkipped) {
 TEST(KmsChoice, ConfiguredConnectorAndCard) {
     const std::vector<Card> cards{v3d(), vc4()};
     DisplayRequest r;
-    r.connector = "Composite-1";  // status unknown, accepted when asked for by name
-    const DisplayChoice c = ok(chooseDisplay(cards, r));
-    EXPECT_EQ(cards[1].connectors[c.connector].name, "Composite-1");
-    EXPECT_TRUE(cards[1].connectors[c.connector].modes[c.mode].interlaced);
-    EXPECT_EQ(cards[1].crtcs[c.crtc].id, 111u);
+    r.connector = "HDMI-A-2";
+    EXPECT_EQ(error(chooseDisplay(cards, r)), "connector HDMI-A-2 on /dev/dri/card1 is disconnected");
+
+    // A connector without hot-plug detection (a composite output) says
+    // "unknown"; asked for by name it is used when it has modes.
+    Card unknown = vc4();
+    unknown.connectors[1].status = ConnectorStatus::Unknown;
+    unknown.connectors[1].modes = {mode(720, 480, 59.94, true, true)};
+    const std::vector<Card> withUnknown{v3d(), unknown};
+    const DisplayChoice c = ok(chooseDisplay(withUnknown, r));
+    EXPECT_EQ(unknown.connectors[c.connector].name, "HDMI-A-2");
+    EXPECT_TRUE(unknown.connectors[c.connector].modes[c.mode].interlaced);
+    EXPECT_EQ(unknown.crtcs[c.crtc].id, 83u);
+    unknown.connectors[1].modes.clear();
+    EXPECT_EQ(error(chooseDisplay({v3d(), unknown}, r)), "connector HDMI-A-2 on /dev/dri/card1 is unknown");
 
     r.connector = "HDMI-A-3";
-    EXPECT_EQ(error(chooseDisplay(cards, r)),
-              "no connector HDMI-A-3 on /dev/dri/card1 (it has HDMI-A-1, HDMI-A-2, Composite-1)");
+    EXPECT_EQ(error(chooseDisplay(cards, r)), "no connector HDMI-A-3 on /dev/dri/card1 (it has HDMI-A-1, HDMI-A-2)");
 
     DisplayRequest byCard;
     byCard.card = "card1";
@@ -203,9 +269,11 @@ TEST(KmsChoice, OverlayPlaneByConfiguration) {
     const DisplayChoice c = ok(chooseDisplay(cards, r));
     const Plane& p = cards[1].planes[c.plane];
     EXPECT_EQ(p.type, PlaneType::Overlay);
-    EXPECT_EQ(p.id, 39u);  // the first overlay; any CRTC may use it
-    EXPECT_EQ(cards[1].crtcs[c.crtc].id, 95u);
+    EXPECT_EQ(p.id, 91u);  // the first overlay; any CRTC may use it
+    EXPECT_EQ(p.possibleCrtcs, 0x3fu);
+    EXPECT_EQ(cards[1].crtcs[c.crtc].id, 76u);
     EXPECT_EQ(c.format, kXrgb8888);
+    EXPECT_EQ(c.modifiers, (std::vector<uint64_t>{kBroadcomTTiled, kLinear}));
 
     // virtio-gpu has none.
     EXPECT_EQ(error(chooseDisplay({virtioGpu()}, r)),
@@ -218,6 +286,14 @@ TEST(KmsChoice, ArgbWhenThePlaneHasNoXrgb) {
     card.planes[0].formats = {kRgb565, kArgb8888};
     const DisplayChoice c = ok(chooseDisplay({card}, {}));
     EXPECT_EQ(c.format, kArgb8888);
+
+    // On vc4 the modifiers are then AR24's.
+    Card pi = vc4();
+    pi.planes[3].formats.erase(pi.planes[3].formats.begin());  // plane 70 without XR24
+    const DisplayChoice a = ok(chooseDisplay({pi}, {}));
+    EXPECT_EQ(pi.planes[a.plane].id, 70u);
+    EXPECT_EQ(a.format, kArgb8888);
+    EXPECT_EQ(a.modifiers, (std::vector<uint64_t>{kBroadcomTTiled, kLinear}));
 }
 
 TEST(KmsChoice, NoCompatiblePlaneIsAnError) {
@@ -245,11 +321,15 @@ TEST(KmsChoice, NoConnectedConnectorIsAnError) {
 
     Card vc = vc4();
     vc.connectors[0].status = ConnectorStatus::Disconnected;
-    // Composite-1's "unknown" is not taken for a connected display unasked.
-    EXPECT_EQ(error(chooseDisplay({vc}, {})).rfind("no connected display (/dev/dri/card1: HDMI-A-1 disconnected, "
-                                                  "HDMI-A-2 disconnected, Composite-1 unknown)",
-                                                  0),
-              0u);
+    vc.connectors[0].modes.clear();
+    EXPECT_EQ(error(chooseDisplay({v3d(), vc}, {})),
+              "no connected display (/dev/dri/card0: render only; /dev/dri/card1: HDMI-A-1 disconnected, "
+              "HDMI-A-2 disconnected)");
+    // An "unknown" connector is not taken for a connected display unasked.
+    vc.connectors[1].status = ConnectorStatus::Unknown;
+    vc.connectors[1].modes = {mode(720, 480, 59.94, true, true)};
+    EXPECT_EQ(error(chooseDisplay({vc}, {})),
+              "no connected display (/dev/dri/card1: HDMI-A-1 disconnected, HDMI-A-2 unknown)");
 }
 
 TEST(KmsChoice, NoAtomicIsAnError) {
