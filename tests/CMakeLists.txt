@@ -30,7 +30,13 @@ function(keystone_test_suite name dir)
   target_link_libraries(${name} PRIVATE ${ARGN} GTest::gtest GTest::gtest_main)
   target_compile_definitions(${name} PRIVATE
     KEYSTONE_SOURCE_DIR="${PROJECT_SOURCE_DIR}" KEYSTONE_BINARY_DIR="${keystone_programs_dir}")
-  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 120 PROPERTIES SKIP_RETURN_CODE 77)
+  # Under emulation (the ARM builds' qemu) a test that must keep real time
+  # knows it cannot, from KEYSTONE_EMULATED.
+  set(environment "")
+  if(CMAKE_CROSSCOMPILING_EMULATOR)
+    set(environment ENVIRONMENT KEYSTONE_EMULATED=1)
+  endif()
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 120 PROPERTIES SKIP_RETURN_CODE 77 ${environment})
 endfunction()
 
 keystone_test_suite(test_vision vision keystone_vision)

@@ -166,7 +166,8 @@ TEST(LargestInscribedRectangle, RejectsNonConvexAndDegenerate) {
     EXPECT_FALSE(largestInscribedRectangle(bowtie, 1.0));
     const Quad2 line{Eigen::Vector2d(0, 0), Eigen::Vector2d(1, 0), Eigen::Vector2d(2, 0), Eigen::Vector2d(3, 0)};
     EXPECT_FALSE(largestInscribedRectangle(line, 1.0));
-    const Quad2 point{};
+    // Eigen's vectors are not zeroed by value-initialisation: spelled out.
+    const Quad2 point{Eigen::Vector2d::Zero(), Eigen::Vector2d::Zero(), Eigen::Vector2d::Zero(), Eigen::Vector2d::Zero()};
     EXPECT_FALSE(largestInscribedRectangle(point, 1.0));
     const Quad2 sq{Eigen::Vector2d(0, 0), Eigen::Vector2d(1, 0), Eigen::Vector2d(1, 1), Eigen::Vector2d(0, 1)};
     EXPECT_FALSE(largestInscribedRectangle(sq, 0.0));
