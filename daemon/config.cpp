@@ -188,6 +188,12 @@ Config parseConfig(const std::string& text, const std::string& path) {
                       {"scenario", r.string(&c.scenario, nonEmpty)},
                       {"frames", r.integer(&c.simFrames, 0, 1000000)},
                       {"loop", r.boolean(&c.simLoop)},
+                      {"pace", [&](const toml::node& n, const std::string& key) {
+                           const auto v = n.value<std::string>();
+                           if (!v || (*v != "realtime" && *v != "lockstep"))
+                               r.fail(n, key, "must be one of realtime, lockstep");
+                           c.simLockstep = *v == "lockstep";
+                       }},
                       {"noise", r.number(&c.simNoise, 0, 100)},
                       {"seed", [&](const toml::node& n, const std::string& key) {
                            if (!n.is_integer() || *n.value<int64_t>() < 0) r.fail(n, key, "must be a non-negative integer");

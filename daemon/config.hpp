@@ -59,6 +59,12 @@ struct Config {
     bool simLoop = true;
     double simNoise = 2.0;
     uint64_t simSeed = 1;
+    // realtime: the simulated camera keeps the wall clock and ticks the
+    // daemon could not process are dropped, as a real camera's would be;
+    // lockstep: the simulated world waits for the daemon, one frame per
+    // frame processed (for tests whose figures must not depend on the
+    // host's speed or load).
+    bool simLockstep = false;
 
     // [display]
     DisplayKind display = DisplayKind::Headless;

@@ -280,7 +280,10 @@ void Daemon::onTick() {
     // frames), so the pipeline never runs behind a queue.
     const uint64_t now = loop_.now();
     deadlineUsec_ += periodUsec_;
-    if (now >= deadlineUsec_) {
+    if (now >= deadlineUsec_ && sim_ && config_.simLockstep) {
+        // The simulated world waits: the next frame is the next tick, now.
+        deadlineUsec_ = now;
+    } else if (now >= deadlineUsec_) {
         const uint64_t missed = (now - deadlineUsec_) / periodUsec_ + 1;
         framesDropped_ += missed;
         if (sim_) sim_->skip(missed);
@@ -464,7 +467,8 @@ void Daemon::reload() {
         next.replayDir != config_.replayDir || next.cameraWidth != config_.cameraWidth ||
         next.cameraHeight != config_.cameraHeight || next.calibration != config_.calibration ||
         next.scenario != config_.scenario || next.simFrames != config_.simFrames || next.simLoop != config_.simLoop ||
-        next.simNoise != config_.simNoise || next.simSeed != config_.simSeed || next.display != config_.display ||
+        next.simNoise != config_.simNoise || next.simSeed != config_.simSeed ||
+        next.simLockstep != config_.simLockstep || next.display != config_.display ||
         next.renderer != config_.renderer || next.displayCard != config_.displayCard ||
         next.displayConnector != config_.displayConnector || next.displayMode != config_.displayMode ||
         next.displayPlane != config_.displayPlane ||

@@ -1,14 +1,15 @@
 // The daemon in closed loop on the simulated rig (config/sim.conf): what it
 // projects is what the simulated camera sees next. Over a hand-held run the
-// picture on the wall must stay within the planar accuracy gates. The trace
-// ties each processed frame to the scenario's ground truth by its simulated
-// time, since the daemon drops frames it cannot keep up with.
+// picture on the wall must stay within the planar accuracy gates, the 1%
+// aspect gate included, on every frame. The trace ties each processed frame
+// to the scenario's ground truth by its simulated time.
 #include <gtest/gtest.h>
 #include <unistd.h>
 
 #include <algorithm>
 #include <cmath>
 #include <fstream>
+#include <iterator>
 #include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
@@ -46,18 +47,35 @@ Eigen::Matrix3d matrixOf(const json& a) {
 }  // namespace
 
 TEST(DaemonClosedLoop, HandHeldPictureStaysRectangular) {
-    const kd::Config config = kd::loadConfig(kSimConf);
+    // config/sim.conf as shipped but for the pace: in lockstep the simulated
+    // world waits for the daemon, so every frame is processed and the
+    // figures do not depend on how fast or busy the host is (a loaded
+    // machine, or the ARM builds' emulator). Everything else, the one-frame
+    // latency of the closed loop included, is as on a board.
+    kd::testing::TempDir dir;
+    const std::string confPath = dir.path() + "/sim.conf";
+    {
+        std::ifstream in(kSimConf);
+        std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+        const std::string realtime = "pace = \"realtime\"";
+        const auto at = text.find(realtime);
+        ASSERT_NE(at, std::string::npos) << kSimConf << " does not say " << realtime;
+        text.replace(at, realtime.size(), "pace = \"lockstep\"");
+        std::ofstream(confPath) << text;
+    }
+    const kd::Config config = kd::loadConfig(confPath);
+    ASSERT_TRUE(config.simLockstep);
     // The same rig the daemon builds from the file, for its ground truth.
     const auto sim = kd::simSourceOptions(config);
     const ks::Scenario scene = ks::makeScenario(sim.scenario, sim.scenarioOptions);
     // Simulated seconds to cover, short of the scenario's end (it loops).
     const double span = std::min(10.0, (scene.frameCount() - 1) / scene.frameRate);
 
-    kd::testing::TempDir dir;
     const std::string tracePath = dir.path() + "/trace.jsonl";
-    kd::testing::DaemonProcess daemon(dir.path(), kSimConf, {"--trace", tracePath});
-    ASSERT_TRUE(daemon.waitReady(30)) << daemon.log();
-    for (int waited = 0; waited < 600; ++waited) {
+    kd::testing::DaemonProcess daemon(dir.path(), confPath, {"--trace", tracePath});
+    ASSERT_TRUE(daemon.waitReady(60)) << daemon.log();
+    // About 10 s natively; emulated, as long as it takes (up to 8 min).
+    for (int waited = 0; waited < 4800; ++waited) {
         const auto lines = readTrace(tracePath);
         if (!lines.empty() && lines.back().value("t", 0.0) >= span) break;
         ::usleep(100000);
@@ -68,7 +86,7 @@ TEST(DaemonClosedLoop, HandHeldPictureStaysRectangular) {
     const auto lines = readTrace(tracePath);
     ASSERT_GT(lines.size(), 20u) << daemon.log();
     const auto& pair = scene.rig.pair();
-    int judged = 0, corrected = 0;
+    int judged = 0, corrected = 0, late = 0;
     std::vector<double> angles, aspects;
     // The pre-warp computed from frame k is what the wall shows when frame
     // k+1 is captured.
@@ -76,6 +94,9 @@ TEST(DaemonClosedLoop, HandHeldPictureStaysRectangular) {
         const double t = lines[k + 1].value("t", -1.0);
         if (k < 15 || t > span) continue;
         ++judged;
+        // In lockstep no frame is dropped: each picture is on the wall for
+        // the one frame interval it is predicted over.
+        late += t - lines[k].value("t", 0.0) > 1.5 / scene.frameRate;
         if (lines[k].value("state", "") != "tracking" || !lines[k].contains("prewarp")) continue;
         ++corrected;
         const int index = static_cast<int>(std::lround(t * scene.frameRate)) % scene.frameCount();
@@ -84,14 +105,13 @@ TEST(DaemonClosedLoop, HandHeldPictureStaysRectangular) {
         ASSERT_TRUE(q.valid) << "line " << k;
         angles.push_back(q.maxAngleErrorDeg);
         aspects.push_back(q.aspectError);
-        // The picture on the wall lags the projector by a frame; on the
-        // fastest pans of the run that costs a few frames the 1% aspect
-        // gate (see the README): every frame within 1.5%, 98% within 1%.
-        EXPECT_LT(q.aspectError, 0.015) << "line " << k;
+        // The planar gates on every frame.
+        EXPECT_LT(q.aspectError, 0.01) << "line " << k;
         EXPECT_TRUE(q.insideProjector) << "line " << k;
         EXPECT_GE(q.areaRatio, 0.9) << "line " << k;
     }
     ASSERT_GT(judged, 10);
+    EXPECT_EQ(late, 0) << "frames dropped in lockstep";
     EXPECT_GE(corrected, judged * 98 / 100);
     std::sort(angles.begin(), angles.end());
     ASSERT_FALSE(angles.empty());
@@ -99,8 +119,8 @@ TEST(DaemonClosedLoop, HandHeldPictureStaysRectangular) {
     EXPECT_LT(angles[angles.size() * 95 / 100], 3.0);
     std::sort(aspects.begin(), aspects.end());
     EXPECT_LT(aspects[aspects.size() * 98 / 100], 0.01);
-    std::printf("[ figures  ] daemon closed loop: %zu frames processed over %.1f s simulated, %d judged, "
-                "angle error median %.2f p95 %.2f deg, aspect error p98 %.2f%% max %.2f%%\n",
-                lines.size(), span, judged, angles[angles.size() / 2], angles[angles.size() * 95 / 100],
+    std::printf("[ figures  ] daemon closed loop: %zu frames processed over %.1f s simulated, %d judged "
+                "(%d after dropped frames), angle error median %.2f p95 %.2f deg, aspect error p98 %.2f%% max %.2f%%\n",
+                lines.size(), span, judged, late, angles[angles.size() / 2], angles[angles.size() * 95 / 100],
                 100 * aspects[aspects.size() * 98 / 100], 100 * aspects.back());
 }

@@ -45,6 +45,9 @@ TEST(Config, Values) {
     EXPECT_EQ(c.content, (ContentSpec{ContentKind::Image, "/srv/a.png"}));
     EXPECT_EQ(c.maxClients, 3);
     EXPECT_EQ(socketPath(c), "/tmp/k.sock");
+    EXPECT_FALSE(c.simLockstep);
+    EXPECT_TRUE(parseConfig("[sim]\npace = \"lockstep\"\n", "p.conf").simLockstep);
+    EXPECT_FALSE(parseConfig("[sim]\npace = \"realtime\"\n", "p.conf").simLockstep);
 }
 
 TEST(Config, ErrorsNameFileLineAndKey) {
@@ -63,6 +66,8 @@ TEST(Config, ErrorsNameFileLineAndKey) {
     EXPECT_EQ(errorOf("[camera]\nsource = \"replay\"\n"),
               "test.conf:2: camera.replay_dir: required when camera.source is \"replay\"");
     EXPECT_EQ(errorOf("[camera]\nframe_rate = 0\n"), "test.conf:2: camera.frame_rate: must be between 1 and 240");
+    EXPECT_EQ(errorOf("[sim]\n\npace = \"fast\"\n"), "test.conf:3: sim.pace: must be one of realtime, lockstep");
+    EXPECT_EQ(errorOf("[sim]\npace = 2\n"), "test.conf:2: sim.pace: must be one of realtime, lockstep");
 }
 
 TEST(Config, SyntaxErrorHasLine) {
