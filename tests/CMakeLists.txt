@@ -21,6 +21,13 @@ endif()
 # One GoogleTest executable per layer, from the sources in its folder.
 # Tests that need absent hardware exit 77 (GTEST_SKIP in a test is enough:
 # a skipped GoogleTest case is reported as skipped by CTest).
+# Under emulation (the ARM builds' qemu) the tests know it from
+# KEYSTONE_EMULATED: the daemon's tests stretch their timeouts.
+set(keystone_test_environment "")
+if(CMAKE_CROSSCOMPILING_EMULATOR)
+  set(keystone_test_environment ENVIRONMENT KEYSTONE_EMULATED=1)
+endif()
+
 function(keystone_test_suite name dir)
   file(GLOB sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${dir}/*.cpp)
   if(NOT sources)
@@ -30,13 +37,7 @@ function(keystone_test_suite name dir)
   target_link_libraries(${name} PRIVATE ${ARGN} GTest::gtest GTest::gtest_main)
   target_compile_definitions(${name} PRIVATE
     KEYSTONE_SOURCE_DIR="${PROJECT_SOURCE_DIR}" KEYSTONE_BINARY_DIR="${keystone_programs_dir}")
-  # Under emulation (the ARM builds' qemu) a test that must keep real time
-  # knows it cannot, from KEYSTONE_EMULATED.
-  set(environment "")
-  if(CMAKE_CROSSCOMPILING_EMULATOR)
-    set(environment ENVIRONMENT KEYSTONE_EMULATED=1)
-  endif()
-  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 120 PROPERTIES SKIP_RETURN_CODE 77 ${environment})
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 120 PROPERTIES SKIP_RETURN_CODE 77 ${keystone_test_environment})
 endfunction()
 
 keystone_test_suite(test_vision vision keystone_vision)
@@ -53,7 +54,7 @@ file(GLOB cli_tests CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/cli/*.sh)
 foreach(script ${cli_tests})
   get_filename_component(stem ${script} NAME_WE)
   add_test(NAME cli.${stem} COMMAND sh ${script} ${keystone_programs_dir}/bin)
-  set_tests_properties(cli.${stem} PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300)
+  set_tests_properties(cli.${stem} PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300 ${keystone_test_environment})
 endforeach()
 
 # The integration tests of test_daemon start the real keystoned and drive it

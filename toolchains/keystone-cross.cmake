@@ -17,7 +17,15 @@ set(KEYSTONE_SYSROOT "${CMAKE_CURRENT_LIST_DIR}/../build-sysroot/${KEYSTONE_ARCH
 set(KEYSTONE_TUNE "" CACHE STRING "Target CPU for -mcpu (empty: the architecture's baseline)")
 # The command that runs a target program on this machine: CMake uses it for
 # gtest_discover_tests and CTest, the tests for the programs they start.
-set(KEYSTONE_EMULATOR "${KEYSTONE_QEMU};-L;${KEYSTONE_SYSROOT}"
+# On 32-bit ARM, Mesa's llvmpipe draws wrong pixels under qemu-arm 7.2 (the
+# code its JIT generates, emulated: a GL warp 7 dB from OpenCV's), while
+# softpipe, which generates no code, draws them right; the programs run here
+# use softpipe (qemu's -E sets the target's environment).
+set(keystone_emulator_env "")
+if(KEYSTONE_PROCESSOR STREQUAL "arm")
+  set(keystone_emulator_env "-E;GALLIUM_DRIVER=softpipe;")
+endif()
+set(KEYSTONE_EMULATOR "${KEYSTONE_QEMU};${keystone_emulator_env}-L;${KEYSTONE_SYSROOT}"
     CACHE STRING "Runs target programs on the build machine (empty: none)")
 
 # try_compile projects re-read this file but see only the variables listed

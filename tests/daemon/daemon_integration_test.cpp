@@ -22,7 +22,9 @@ using nlohmann::json;
 using testing::Client;
 using testing::DaemonProcess;
 using testing::TempDir;
+using testing::deadline;
 using testing::monotonicSeconds;
+using testing::patience;
 
 const std::string kSimConf = KEYSTONE_SOURCE_DIR "/config/sim.conf";
 
@@ -54,7 +56,7 @@ protected:
     // Polls status until `pred` holds; the last status either way.
     template <typename Pred>
     static json waitFor(Pred pred, double seconds) {
-        const double end = monotonicSeconds() + seconds;
+        const double end = deadline(seconds);
         json s;
         while (monotonicSeconds() < end) {
             s = status();
@@ -162,13 +164,13 @@ TEST_F(DaemonTest, AClientThatNeverReadsIsDroppedNotWaitedFor) {
     // Keep asking without reading until the daemon drops us; others are
     // answered meanwhile.
     bool dropped = false;
-    const double end = monotonicSeconds() + 30;
+    const double end = deadline(30);
     while (!dropped && monotonicSeconds() < end) {
         if (!hog.sendRaw(burst)) dropped = true;
         const double t0 = monotonicSeconds();
         const json s = status();
         EXPECT_EQ(s["ok"], true);
-        EXPECT_LT(monotonicSeconds() - t0, 2.0) << "another client waited";
+        EXPECT_LT(monotonicSeconds() - t0, 2.0 * patience()) << "another client waited";
     }
     EXPECT_TRUE(dropped || hog.closedByPeer(1));
     EXPECT_TRUE(daemon_->running());
@@ -236,7 +238,7 @@ TEST_F(DaemonTest, SubscribeStreamsStateChangesAndFigures) {
     c.request({{"cmd", "pause"}});
     bool sawPaused = false, sawStats = false;
     std::string line;
-    const double end = monotonicSeconds() + 5;
+    const double end = deadline(5);
     while ((!sawPaused || !sawStats) && monotonicSeconds() < end && sub.readLine(&line, 3)) {
         const json e = json::parse(line);
         if (e["event"] == "state" && e["state"] == "paused") sawPaused = true;
@@ -307,7 +309,7 @@ TEST(DaemonLifecycle, ConfigErrorsNameTheLine) {
     const std::string conf = dir.path() + "/bad.conf";
     std::ofstream(conf) << "[daemon]\nmax_clients = 4\n\n[camera]\nsource = \"webcam\"\n";
     DaemonProcess d(dir.path(), conf);
-    double end = monotonicSeconds() + 10;
+    double end = deadline(10);
     while (d.running() && monotonicSeconds() < end) ::usleep(20000);
     EXPECT_FALSE(d.running());
     EXPECT_NE(d.log().find(conf + ":5: camera.source: must be one of"), std::string::npos) << d.log();

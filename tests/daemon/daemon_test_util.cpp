@@ -25,6 +25,13 @@ double monotonicSeconds() {
     return static_cast<double>(ts.tv_sec) + ts.tv_nsec * 1e-9;
 }
 
+double patience() {
+    static const double factor = std::getenv("KEYSTONE_EMULATED") ? 4.0 : 1.0;
+    return factor;
+}
+
+double deadline(double seconds) { return monotonicSeconds() + seconds * patience(); }
+
 TempDir::TempDir() {
     char tmpl[] = "/tmp/keystoned-test-XXXXXX";
     if (!::mkdtemp(tmpl)) throw std::runtime_error("mkdtemp failed");
@@ -79,7 +86,7 @@ bool DaemonProcess::running() {
 }
 
 bool DaemonProcess::waitReady(double seconds) {
-    const double end = monotonicSeconds() + seconds;
+    const double end = deadline(seconds);
     while (monotonicSeconds() < end) {
         if (!running()) return false;
         Client c;
@@ -92,7 +99,7 @@ bool DaemonProcess::waitReady(double seconds) {
 int DaemonProcess::terminate(double seconds) {
     if (pid_ <= 0) return -1;
     ::kill(pid_, SIGTERM);
-    const double end = monotonicSeconds() + seconds;
+    const double end = deadline(seconds);
     while (monotonicSeconds() < end) {
         int status = 0;
         if (::waitpid(pid_, &status, WNOHANG) == pid_) {
@@ -141,7 +148,7 @@ bool Client::sendRaw(const std::string& bytes) {
 }
 
 bool Client::readLine(std::string* line, double seconds) {
-    const double end = monotonicSeconds() + seconds;
+    const double end = deadline(seconds);
     for (;;) {
         const size_t nl = buffer_.find('\n');
         if (nl != std::string::npos) {
@@ -167,7 +174,7 @@ nlohmann::json Client::request(const nlohmann::json& j, double seconds) {
 }
 
 bool Client::closedByPeer(double seconds) {
-    const double end = monotonicSeconds() + seconds;
+    const double end = deadline(seconds);
     while (monotonicSeconds() < end) {
         pollfd p{fd_, POLLIN, 0};
         if (::poll(&p, 1, 100) > 0) {

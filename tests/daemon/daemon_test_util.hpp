@@ -72,5 +72,11 @@ private:
 };
 
 double monotonicSeconds();
+// How much longer than natively the daemon may take: 4 under the ARM
+// builds' instruction-set emulator (KEYSTONE_EMULATED), else 1. Every
+// timeout of these tests is scaled by it.
+double patience();
+// monotonicSeconds() + seconds * patience().
+double deadline(double seconds);
 
 }  // namespace keystone::daemon::testing

@@ -12,10 +12,6 @@ set -u
 bin=$(cd "$1" && pwd)
 src=$(cd "$(dirname "$0")/../.." && pwd)
 [ -x "$bin/test_gl" ] || { echo "SKIP: $bin/test_gl not built"; exit 77; }
-"$src/scripts/vm/run-in-vm" --check || { rc=$?; [ $rc -eq 77 ] && echo "SKIP: no qemu guest possible"; exit $rc; }
-
-"$src/scripts/vm/run-in-vm" --timeout 240 --qemu -device --qemu virtio-gpu-pci -- \
-    sh "$src/tests/vm/gl_dmabuf_guest.sh" "$bin"
-rc=$?
-[ $rc -eq 0 ] || { echo "FAIL: the guest test exited $rc" >&2; exit 1; }
+. "$src/tests/vm/virtio_gpu.sh"
+in_virtio_gpu_guest "$src/tests/vm/gl_dmabuf_guest.sh" "$bin"
 echo "gl dma-buf import on virtio-gpu: ok"

@@ -6,15 +6,9 @@
 # usage: gl_dmabuf_guest.sh BIN   (BIN: test_gl)
 set -u
 bin=$1
-fail() { echo "FAIL: $*"; exit 1; }
+. "$(dirname "$0")/virtio_gpu.sh"
 
-modprobe virtio-gpu || fail "modprobe virtio-gpu"
-i=0
-until [ -e /dev/dri/card0 ]; do
-    i=$((i + 1))
-    [ $i -lt 100 ] || fail "no /dev/dri/card0 after modprobe virtio-gpu"
-    sleep 0.1
-done
+virtio_gpu_card
 
 log=/tmp/gl_dmabuf.log
 KEYSTONE_REQUIRE_EGL=1 KEYSTONE_REQUIRE_DMABUF=1 "$bin/test_gl" --gtest_filter='DmaBuf*' >"$log" 2>&1

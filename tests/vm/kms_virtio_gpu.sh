@@ -16,12 +16,6 @@ for program in keystoned test_drivers; do
 done
 "$bin/keystoned" --help 2>&1 | grep -q -- '--list-displays' ||
     { echo "SKIP: this keystoned has no --list-displays"; exit 77; }
-"$src/scripts/vm/run-in-vm" --check || { rc=$?; [ $rc -eq 77 ] && echo "SKIP: no qemu guest possible"; exit $rc; }
-
-# Some 60 s on an idle machine (most of it llvmpipe under TCG setting up
-# the GL renderer once per test); the timeout allows for a loaded one.
-"$src/scripts/vm/run-in-vm" --timeout 240 --qemu -device --qemu virtio-gpu-pci -- \
-    sh "$src/tests/vm/kms_virtio_gpu_guest.sh" "$bin"
-rc=$?
-[ $rc -eq 0 ] || { echo "FAIL: the guest test exited $rc" >&2; exit 1; }
+. "$src/tests/vm/virtio_gpu.sh"
+in_virtio_gpu_guest "$src/tests/vm/kms_virtio_gpu_guest.sh" "$bin"
 echo "kms on virtio-gpu: ok"

@@ -7,18 +7,11 @@
 # usage: kms_virtio_gpu_guest.sh BIN   (BIN: keystoned, test_drivers)
 set -u
 bin=$1
-fail() { echo "FAIL: $*"; exit 1; }
+. "$(dirname "$0")/virtio_gpu.sh"
 # Seconds since the guest booted, to see where a slow run spends its time.
 step() { echo "guest [$(cut -d" " -f1 /proc/uptime) s]: $*"; }
 
-modprobe virtio-gpu || fail "modprobe virtio-gpu"
-# The card node appears once the driver has bound the PCI device.
-i=0
-until [ -e /dev/dri/card0 ]; do
-    i=$((i + 1))
-    [ $i -lt 100 ] || fail "no /dev/dri/card0 after modprobe virtio-gpu"
-    sleep 0.1
-done
+virtio_gpu_card
 # The kernel's own view first, so that a failure below is keystoned's.
 status=$(cat /sys/class/drm/card0-Virtual-1/status 2>/dev/null)
 [ "$status" = connected ] || fail "virtio-gpu's Virtual-1 connector is '${status:-missing}', not connected"
