@@ -22,10 +22,12 @@ endif()
 # Tests that need absent hardware exit 77 (GTEST_SKIP in a test is enough:
 # a skipped GoogleTest case is reported as skipped by CTest).
 # Under emulation (the ARM builds' qemu) the tests know it from
-# KEYSTONE_EMULATED: the daemon's tests stretch their timeouts.
+# KEYSTONE_EMULATED: the daemon's tests stretch their timeouts. Some 20
+# times slower than natively, the longest (the daemon's closed loop, the
+# accuracy gates) get 20 minutes instead of CTest's 10.
 set(keystone_test_environment "")
 if(CMAKE_CROSSCOMPILING_EMULATOR)
-  set(keystone_test_environment ENVIRONMENT KEYSTONE_EMULATED=1)
+  set(keystone_test_environment ENVIRONMENT KEYSTONE_EMULATED=1 TIMEOUT 1200)
 endif()
 
 function(keystone_test_suite name dir)

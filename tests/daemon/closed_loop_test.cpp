@@ -8,6 +8,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdlib>
 #include <fstream>
 #include <iterator>
 #include <nlohmann/json.hpp>
@@ -61,6 +62,15 @@ TEST(DaemonClosedLoop, HandHeldPictureStaysRectangular) {
         const auto at = text.find(realtime);
         ASSERT_NE(at, std::string::npos) << kSimConf << " does not say " << realtime;
         text.replace(at, realtime.size(), "pace = \"lockstep\"");
+        // Under the ARM builds' emulator the GL renderer runs on an
+        // emulated software rasteriser, seconds a frame; OpenCV's renderer
+        // gives the same pixels (tests/gl) in a fraction of that.
+        if (std::getenv("KEYSTONE_EMULATED")) {
+            const std::string automatic = "renderer = \"auto\"";
+            const auto r = text.find(automatic);
+            ASSERT_NE(r, std::string::npos) << kSimConf << " does not say " << automatic;
+            text.replace(r, automatic.size(), "renderer = \"cpu\"");
+        }
         std::ofstream(confPath) << text;
     }
     const kd::Config config = kd::loadConfig(confPath);
