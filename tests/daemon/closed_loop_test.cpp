@@ -58,18 +58,19 @@ TEST(DaemonClosedLoop, HandHeldPictureStaysRectangular) {
     {
         std::ifstream in(kSimConf);
         std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-        const std::string realtime = "pace = \"realtime\"";
-        const auto at = text.find(realtime);
-        ASSERT_NE(at, std::string::npos) << kSimConf << " does not say " << realtime;
-        text.replace(at, realtime.size(), "pace = \"lockstep\"");
+        // Replaces the shipped setting `from`, which must be there.
+        const auto set = [&text](const std::string& from, const std::string& to) {
+            const auto at = text.find(from);
+            if (at == std::string::npos) return false;
+            text.replace(at, from.size(), to);
+            return true;
+        };
+        ASSERT_TRUE(set("pace = \"realtime\"", "pace = \"lockstep\"")) << kSimConf;
         // Under the ARM builds' emulator the GL renderer runs on an
         // emulated software rasteriser, seconds a frame; OpenCV's renderer
         // gives the same pixels (tests/gl) in a fraction of that.
         if (std::getenv("KEYSTONE_EMULATED")) {
-            const std::string automatic = "renderer = \"auto\"";
-            const auto r = text.find(automatic);
-            ASSERT_NE(r, std::string::npos) << kSimConf << " does not say " << automatic;
-            text.replace(r, automatic.size(), "renderer = \"cpu\"");
+            ASSERT_TRUE(set("renderer = \"auto\"", "renderer = \"cpu\"")) << kSimConf;
         }
         std::ofstream(confPath) << text;
     }
