@@ -43,10 +43,11 @@ clean:
 # 0.8 GB (armhf); ARM_CMAKE_FLAGS apply when a build dir is first configured.
 SYSROOT_DIR ?= build-sysroot
 ARM_CMAKE_FLAGS ?=
+ARM_CTEST_FLAGS ?=
 arm_triplet_arm64 = aarch64-linux-gnu
 arm_triplet_armhf = arm-linux-gnueabihf
 
-.PHONY: test-arm64 test-armhf
+.PHONY: test-arm64 test-armhf test-arm64-ci
 
 test-arm64 test-armhf: test-%: deps
 	./scripts/make-sysroot $* $(SYSROOT_DIR)/$*
@@ -54,4 +55,10 @@ test-arm64 test-armhf: test-%: deps
 	    -DCMAKE_TOOLCHAIN_FILE=toolchains/$(arm_triplet_$*).cmake \
 	    -DKEYSTONE_SYSROOT=$(abspath $(SYSROOT_DIR)/$*) $(ARM_CMAKE_FLAGS)
 	cmake --build build-$* -j$(JOBS)
-	cd build-$* && ctest --output-on-failure -j$(JOBS) --timeout 600
+	cd build-$* && ctest --output-on-failure -j$(JOBS) --timeout 600 $(ARM_CTEST_FLAGS)
+
+# What CI runs under emulation: the whole cross build, and under qemu the
+# suites whose CTest labels (tests/CMakeLists.txt) match ARM_CI_LABELS.
+ARM_CI_LABELS ?= ^(test_vision|test_planar|test_daemon)$$
+test-arm64-ci:
+	$(MAKE) test-arm64 ARM_CTEST_FLAGS="-L '$(ARM_CI_LABELS)'"

@@ -30,6 +30,10 @@ if(CMAKE_CROSSCOMPILING_EMULATOR)
   set(keystone_test_environment ENVIRONMENT KEYSTONE_EMULATED=1 TIMEOUT 1200)
 endif()
 
+# Every test carries its suite's name as its CTest label (test_planar, cli,
+# vm, ...), so that a run can pick suites: `make test-arm64-ci` runs the
+# fixed-point and accuracy tests, the geometry core and the daemon's under
+# qemu (the Makefile's ARM_CI_LABELS), `make test-arm64` everything.
 function(keystone_test_suite name dir)
   file(GLOB sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${dir}/*.cpp)
   if(NOT sources)
@@ -39,7 +43,8 @@ function(keystone_test_suite name dir)
   target_link_libraries(${name} PRIVATE ${ARGN} GTest::gtest GTest::gtest_main)
   target_compile_definitions(${name} PRIVATE
     KEYSTONE_SOURCE_DIR="${PROJECT_SOURCE_DIR}" KEYSTONE_BINARY_DIR="${keystone_programs_dir}")
-  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 120 PROPERTIES SKIP_RETURN_CODE 77 ${keystone_test_environment})
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 120 PROPERTIES SKIP_RETURN_CODE 77 LABELS ${name}
+    ${keystone_test_environment})
 endfunction()
 
 keystone_test_suite(test_vision vision keystone_vision)
@@ -56,7 +61,7 @@ file(GLOB cli_tests CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/cli/*.sh)
 foreach(script ${cli_tests})
   get_filename_component(stem ${script} NAME_WE)
   add_test(NAME cli.${stem} COMMAND sh ${script} ${keystone_programs_dir}/bin)
-  set_tests_properties(cli.${stem} PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300 ${keystone_test_environment})
+  set_tests_properties(cli.${stem} PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300 LABELS cli ${keystone_test_environment})
 endforeach()
 
 # The integration tests of test_daemon start the real keystoned and drive it
@@ -107,7 +112,7 @@ if(fuzz_program)
   add_test(NAME fuzz.request COMMAND ${fuzz_program} -max_total_time=20 -max_len=70000
     -artifact_prefix=${CMAKE_CURRENT_BINARY_DIR}/ ${CMAKE_CURRENT_BINARY_DIR}/fuzz-corpus
     ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/corpus)
-  set_tests_properties(fuzz.request PROPERTIES TIMEOUT 120)
+  set_tests_properties(fuzz.request PROPERTIES TIMEOUT 120 LABELS fuzz)
 endif()
 
 # Real kernel drivers in a qemu guest (scripts/vm/run-in-vm): vivid as the
@@ -123,14 +128,14 @@ if(NOT CMAKE_CROSSCOMPILING AND CMAKE_SYSTEM_PROCESSOR MATCHES "^(x86_64|AMD64)$
     add_executable(vivid_frames ${CMAKE_CURRENT_SOURCE_DIR}/vm/vivid_frames.cpp)
     target_link_libraries(vivid_frames PRIVATE keystone_drivers)
     add_test(NAME vm.v4l2_vivid COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/vm/v4l2_vivid.sh ${CMAKE_BINARY_DIR}/bin)
-    set_tests_properties(vm.v4l2_vivid PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300 RUN_SERIAL TRUE)
+    set_tests_properties(vm.v4l2_vivid PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300 RUN_SERIAL TRUE LABELS vm)
   endif()
   add_test(NAME vm.kms_virtio_gpu COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/vm/kms_virtio_gpu.sh ${CMAKE_BINARY_DIR}/bin)
-  set_tests_properties(vm.kms_virtio_gpu PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300 RUN_SERIAL TRUE)
+  set_tests_properties(vm.kms_virtio_gpu PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300 RUN_SERIAL TRUE LABELS vm)
   # The renderer's dma-buf import on virtio-gpu (kms_swrast), where the
   # DmaBuf* cases of test_gl that skip on a machine without /dev/dri run.
   if(TARGET test_gl)
     add_test(NAME vm.gl_dmabuf COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/vm/gl_dmabuf.sh ${CMAKE_BINARY_DIR}/bin)
-    set_tests_properties(vm.gl_dmabuf PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300 RUN_SERIAL TRUE)
+    set_tests_properties(vm.gl_dmabuf PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300 RUN_SERIAL TRUE LABELS vm)
   endif()
 endif()
