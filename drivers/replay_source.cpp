@@ -15,6 +15,16 @@ namespace keystone::drivers {
 
 namespace fs = std::filesystem;
 
+namespace {
+
+std::string formatNumber(double v) {
+    char text[32];
+    std::snprintf(text, sizeof text, "%g", v);
+    return text;
+}
+
+}  // namespace
+
 std::string framePath(const std::string& dir, int index) {
     char name[32];
     std::snprintf(name, sizeof name, "%06d.png", index);
@@ -30,28 +40,35 @@ SceneInfo loadSceneInfo(const std::string& path) {
         throw std::runtime_error(path + ": not a YAML FileStorage document");
     }
     if (!fsr.isOpened()) throw std::runtime_error(path + ": not a YAML FileStorage document");
-    auto number = [&](const char* key) {
+    // Each number within the range that makes sense where it is used (the
+    // daemon's configuration allows the same): a frame rate of 2e7 would
+    // make the frame period zero microseconds.
+    auto number = [&](const char* key, double lo, double hi) {
         const cv::FileNode node = fsr[key];
         if (node.empty() || node.isNone()) throw std::runtime_error(path + ": " + key + ": missing");
         if (!node.isReal() && !node.isInt()) throw std::runtime_error(path + ": " + key + ": not a number");
         const double v = node.real();
         if (!std::isfinite(v)) throw std::runtime_error(path + ": " + key + ": not finite");
+        if (v < lo || v > hi)
+            throw std::runtime_error(path + ": " + key + ": must be between " + formatNumber(lo) + " and " +
+                                     formatNumber(hi) + ", got " + formatNumber(v));
         return v;
     };
-    auto integer = [&](const char* key, int minimum) {
+    auto integer = [&](const char* key, int lo, int hi) {
         const cv::FileNode node = fsr[key];
         if (node.empty() || node.isNone()) throw std::runtime_error(path + ": " + key + ": missing");
         if (!node.isInt()) throw std::runtime_error(path + ": " + key + ": not an integer");
         const int v = static_cast<int>(node);
-        if (v < minimum) throw std::runtime_error(path + ": " + key + ": must be at least " + std::to_string(minimum));
+        if (v < lo || v > hi)
+            throw std::runtime_error(path + ": " + key + ": must be between " + std::to_string(lo) + " and " +
+                                     std::to_string(hi) + ", got " + std::to_string(v));
         return v;
     };
     SceneInfo info;
-    info.frameRate = number("frame_rate");
-    if (!(info.frameRate > 0)) throw std::runtime_error(path + ": frame_rate: must be positive");
-    info.greenFramePx = integer("green_frame_px", 1);
-    info.contentWidth = integer("content_width", 1);
-    info.contentHeight = integer("content_height", 1);
+    info.frameRate = number("frame_rate", kSceneLimits.minFrameRate, kSceneLimits.maxFrameRate);
+    info.greenFramePx = integer("green_frame_px", 1, kSceneLimits.maxGreenFramePx);
+    info.contentWidth = integer("content_width", kSceneLimits.minContentSize, kSceneLimits.maxContentSize);
+    info.contentHeight = integer("content_height", kSceneLimits.minContentSize, kSceneLimits.maxContentSize);
     return info;
 }
 
@@ -82,7 +99,10 @@ ReplaySource::ReplaySource(const std::string& dir) : dir_(dir) {
 
 bool ReplaySource::next(Frame* frame) {
     if (nextIndex_ >= frameCount_) return false;
-    const std::string path = framePath(dir_, nextIndex_);
+    // Past this frame whatever comes of it: a frame that cannot be read is
+    // reported (thrown) and the next call gives the one after it.
+    const int index = nextIndex_++;
+    const std::string path = framePath(dir_, index);
     cv::Mat image = cv::imread(path, cv::IMREAD_COLOR);
     if (image.empty()) throw std::runtime_error(path + ": cannot decode image");
     if (image.cols != pair_.camera.width || image.rows != pair_.camera.height)
@@ -90,9 +110,8 @@ bool ReplaySource::next(Frame* frame) {
                                  ", calibration.yml says " + std::to_string(pair_.camera.width) + "x" +
                                  std::to_string(pair_.camera.height));
     frame->image = std::move(image);
-    frame->sequence = static_cast<uint64_t>(nextIndex_);
-    frame->timestamp = nextIndex_ / scene_.frameRate;
-    ++nextIndex_;
+    frame->sequence = static_cast<uint64_t>(index);
+    frame->timestamp = index / scene_.frameRate;
     return true;
 }
 

@@ -16,7 +16,17 @@ struct SceneInfo {
     int contentHeight = 0;
 };
 
-// Parses DIR/scene.yml. Throws std::runtime_error "FILE: KEY: reason".
+// The ranges scene.yml's numbers must lie in: those of the daemon's own
+// configuration (camera.frame_rate, content.*), which a recording writes.
+struct SceneLimits {
+    double minFrameRate = 1, maxFrameRate = 240;
+    int maxGreenFramePx = 200;
+    int minContentSize = 16, maxContentSize = 8192;
+};
+inline constexpr SceneLimits kSceneLimits{};
+
+// Parses DIR/scene.yml. Throws std::runtime_error "FILE: KEY: reason" for a
+// key that is missing, not a number or out of its range.
 SceneInfo loadSceneInfo(const std::string& path);
 
 class ReplaySource final : public FrameSource {
@@ -27,6 +37,8 @@ public:
     explicit ReplaySource(const std::string& dir);
 
     std::string describe() const override { return "replay " + dir_; }
+    // Throws std::runtime_error naming the file for a frame that cannot be
+    // decoded or has the wrong size; the next call gives the frame after it.
     bool next(Frame* frame) override;
 
     const vision::ProCamPair& calibration() const { return pair_; }

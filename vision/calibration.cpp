@@ -43,11 +43,15 @@ public:
         return n;
     }
 
-    int positiveInt(const std::string& key) const {
+    // An image size: 1 to 16384 pixels (no camera or projector is larger;
+    // a larger number would make the daemon allocate gigabytes).
+    int imageSize(const std::string& key) const {
+        constexpr int kMax = 16384;
         const cv::FileNode n = node(key);
         if (!n.isInt()) fail(key, "expected an integer");
         const int v = static_cast<int>(n);
         if (v <= 0) fail(key, "must be positive, got " + std::to_string(v));
+        if (v > kMax) fail(key, "must be at most " + std::to_string(kMax) + ", got " + std::to_string(v));
         return v;
     }
 
@@ -113,14 +117,14 @@ ProCamPair parseCalibration(const std::string& text, const std::string& source) 
 
     const Reader in(fs, source);
     ProCamPair pair;
-    pair.camera.width = in.positiveInt("camera_width");
-    pair.camera.height = in.positiveInt("camera_height");
+    pair.camera.width = in.imageSize("camera_width");
+    pair.camera.height = in.imageSize("camera_height");
     pair.camera.K = in.intrinsics("camera_matrix");
     const cv::Mat dist = in.matrix("camera_distortion", 1, 5, true);
     pair.camera.distortion = {dist.at<double>(0), dist.at<double>(1), dist.at<double>(2), dist.at<double>(3),
                               dist.at<double>(4)};
-    pair.projector.width = in.positiveInt("projector_width");
-    pair.projector.height = in.positiveInt("projector_height");
+    pair.projector.width = in.imageSize("projector_width");
+    pair.projector.height = in.imageSize("projector_height");
     pair.projector.K = in.intrinsics("projector_matrix");
 
     cv::cv2eigen(in.matrix("R", 3, 3), pair.R);
