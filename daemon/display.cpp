@@ -1,7 +1,5 @@
 #include "daemon/display.hpp"
 
-#include <sys/epoll.h>
-
 #include <algorithm>
 #include <cstdio>
 #include <stdexcept>
@@ -9,9 +7,7 @@
 #include "daemon/config.hpp"
 #include "daemon/event_loop.hpp"
 #include "drivers/sim_source.hpp"
-#ifdef KEYSTONE_HAVE_KMS
-#include "drivers/kms_display.hpp"
-#endif
+#include "daemon/kms_output.hpp"
 
 namespace keystone::daemon {
 
@@ -126,89 +122,6 @@ void SimProjectorDisplay::show(const ProjectorFrame& frame) {
         logLine(std::string("Failed to render the output image: ") + e.what());
     }
 }
-
-// ---- KMS ----------------------------------------------------------------------
-
-#ifdef KEYSTONE_HAVE_KMS
-namespace {
-
-// drivers::kms::KmsDisplay on the daemon's loop: its DRM fd (page-flip
-// events), a retry timer while it is down, and a once-a-second look at the
-// connector (hot-plug without udev).
-class KmsOutput final : public Display {
-public:
-    KmsOutput(EventLoop& loop, const drivers::kms::DisplayRequest& request) : loop_(loop) {
-        drivers::kms::KmsDisplayOptions o;
-        o.request = request;
-        o.log = logLine;
-        o.paint = [this](gl::Renderer& r, cv::Size out, bool fresh) {
-            if (!frame_.content.empty()) applyFrame(r, frame_, out, &uploaded_, fresh);
-        };
-        kms_ = std::make_unique<drivers::kms::KmsDisplay>(std::move(o));
-        retry_ = loop_.addTimer(loop_.now(), [this](uint64_t) {
-            kms_->retry();
-            sync();
-        });
-        retry_.disable();
-        watch_ = loop_.addTimer(loop_.now() + 1000000, [this](uint64_t now) {
-            kms_->checkConnector();
-            sync();
-            watch_.setTime(now + 1000000);
-            watch_.oneshot();
-        });
-        sync();
-    }
-
-    std::string describe() const override { return kms_->describe(); }
-
-    void show(const ProjectorFrame& frame) override {
-        frame_ = frame;
-        if (!kms_->up()) return;  // shown when it is back: the retry paints the latest frame
-        kms_->requestFrame();
-        sync();
-    }
-
-    cv::Mat snapshot() override { return kms_->snapshot(); }
-
-private:
-    // Follows the display's fd and retry time after anything that may have
-    // changed them. Never called from the io callback itself when the fd
-    // changes there (the display closes a device only in retry()).
-    void sync() {
-        const int fd = kms_->fd();
-        if (fd != ioFd_) {
-            io_.reset();
-            ioFd_ = fd;
-            if (fd >= 0)
-                io_ = loop_.addIo(fd, EPOLLIN, [this](uint32_t) {
-                    kms_->handleEvents();
-                    armRetry();
-                });
-        }
-        armRetry();
-    }
-
-    void armRetry() {
-        if (const auto at = kms_->retryAtUsec()) {
-            retry_.setTime(*at);
-            retry_.oneshot();
-        } else {
-            retry_.disable();
-        }
-    }
-
-    EventLoop& loop_;
-    std::unique_ptr<drivers::kms::KmsDisplay> kms_;
-    ProjectorFrame frame_;
-    uint64_t uploaded_ = kNothingUploaded;
-    Source io_;
-    int ioFd_ = -1;
-    Source retry_;
-    Source watch_;
-};
-
-}  // namespace
-#endif
 
 std::unique_ptr<Display> makeDisplay(const Config& config, EventLoop& loop, drivers::SimSource* sim,
                                      cv::Size projectorSize) {

@@ -74,7 +74,12 @@ KmsDisplay::KmsDisplay(KmsDisplayOptions options) : options_(std::move(options))
 
 KmsDisplay::~KmsDisplay() {
     // A flip still in flight would complete into a framebuffer we are about
-    // to remove; let it land first (bounded).
+    // to remove; let it land first (bounded). Down first: the flip event
+    // must not start the next frame (a frame asked for meanwhile, or a
+    // pending one), whose paint callback would read an owner that is being
+    // destroyed.
+    up_ = false;
+    due_ = false;
     waitForQueuedFlip();
     tearDown(true);
 }
