@@ -39,14 +39,24 @@ std::optional<gid_t> resolveGroup(const std::string& name) {
     return g->gr_gid;
 }
 
+constexpr uint64_t kMaxFilesRetryMs = 60000;
+
 // A file the daemon cannot use is moved out of the way, not deleted (it
-// may be worth a look) and not left to fail again on every start.
+// may be worth a look) and not left to fail again on every start; each
+// one kept (PATH.corrupt.N), none overwritten.
 void setAside(const std::string& path, const std::string& why) {
-    const std::string corrupt = path + ".corrupt";
+    try {
+        logLine(why + "; set aside as " + drivers::setAsideCorrupt(path));
+    } catch (const std::exception& e) {
+        logLine(why + "; " + e.what());
+    }
+}
+
+// Whether there is a file to read at `path`: true also when looking fails
+// for another reason than its absence (the read then says why).
+bool present(const std::string& path) {
     std::error_code ec;
-    fs::rename(path, corrupt, ec);
-    if (ec) logLine(why + "; could not set it aside as " + corrupt + ": " + ec.message());
-    else logLine(why + "; set aside as " + corrupt);
+    return fs::exists(path, ec) || ec;
 }
 
 nlohmann::json planeJson(const vision::Plane& p) {
@@ -82,10 +92,13 @@ Daemon::Daemon(EventLoop& loop, Config config, DaemonOptions options)
     }
     openSource();
     setupCalibration();
-    display_ = makeDisplay(config_, loop_, sim_,
-                           pair_ ? cv::Size(pair_->projector.width, pair_->projector.height) : cv::Size());
+    display_ = options_.displayFactory
+                   ? options_.displayFactory()
+                   : makeDisplay(config_, loop_, sim_,
+                                 pair_ ? cv::Size(pair_->projector.width, pair_->projector.height) : cv::Size());
     content_ = std::make_unique<Content>(config_.content, config_.contentWidth, config_.contentHeight);
     loadState();
+    if (calibrationUnreadable_ || stateUnreadable_) scheduleFilesRetry();
 
     ControlServerOptions so;
     so.path = options_.socketPath.empty() ? socketPath(config_) : options_.socketPath;
@@ -107,6 +120,10 @@ Daemon::~Daemon() {
 
 void Daemon::openSource() {
     sim_ = nullptr;
+    if (options_.sourceFactory) {
+        source_ = options_.sourceFactory();
+        return;
+    }
     switch (config_.camera) {
         case CameraKind::Sim: {
             const drivers::SimSourceOptions o = simSourceOptions(config_);
@@ -148,18 +165,28 @@ void Daemon::openSource() {
     }
 }
 
+std::optional<vision::ProCamPair> Daemon::readCalibration(const std::string& path) {
+    calibrationUnreadable_ = false;
+    if (!present(path)) return std::nullopt;
+    try {
+        return drivers::loadCalibrationFile(path);
+    } catch (const drivers::UnreadableFile& e) {
+        // Kept where it is: an SD card that fails a read today may read
+        // tomorrow, and a calibration is hours of work.
+        calibrationUnreadable_ = true;
+        const std::string problem = std::string(e.what()) + "; kept, reading it again later";
+        if (problem != calibrationProblem_) logLine(problem);
+        calibrationProblem_ = problem;
+    } catch (const std::exception& e) {
+        calibrationProblem_ = e.what();
+        setAside(path, std::string("bad calibration: ") + e.what());
+    }
+    return std::nullopt;
+}
+
 void Daemon::setupCalibration() {
     const std::string path = statePath(config_, config_.calibration);
-    std::optional<vision::ProCamPair> fromFile;
-    std::error_code ec;
-    if (fs::exists(path, ec)) {
-        try {
-            fromFile = drivers::loadCalibrationFile(path);
-        } catch (const std::exception& e) {
-            calibrationProblem_ = e.what();
-            setAside(path, std::string("bad calibration: ") + e.what());
-        }
-    }
+    const std::optional<vision::ProCamPair> fromFile = readCalibration(path);
     if (sim_) {
         const vision::ProCamPair& rig = sim_->calibration();
         if (fromFile && fromFile->camera.width == rig.camera.width && fromFile->camera.height == rig.camera.height &&
@@ -167,10 +194,11 @@ void Daemon::setupCalibration() {
             pair_ = fromFile;
         } else {
             // The simulated rig knows its own calibration: store it so the
-            // state directory looks as it does on a calibrated board.
+            // state directory looks as it does on a calibrated board (not
+            // over a file that could not be read).
             pair_ = rig;
             try {
-                drivers::saveCalibrationFile(path, rig);
+                if (!calibrationUnreadable_) drivers::saveCalibrationFile(path, rig);
             } catch (const std::exception& e) {
                 logLine(e.what());
             }
@@ -183,26 +211,42 @@ void Daemon::setupCalibration() {
         if (!pair_ && calibrationProblem_.empty())
             calibrationProblem_ = "no calibration file " + path + "; projecting without correction";
     }
-    if (pair_) {
-        vision::TrackerConfig tc;
-        tc.greenFramePx = config_.greenFramePx;
-        tc.contentWidth = config_.contentWidth;
-        tc.contentHeight = config_.contentHeight;
-        tc.scalar = config_.filter;
-        // What is projected now is seen with the next camera frame.
-        tc.smoothing.leadFrames = 1.0;
-        tracker_ = std::make_unique<vision::PlanarTracker>(*pair_, tc);
-    } else {
-        logLine(calibrationProblem_);
-    }
+    if (pair_) startTracker();
+    else logLine(calibrationProblem_);
+}
+
+void Daemon::startTracker() {
+    vision::TrackerConfig tc;
+    tc.greenFramePx = config_.greenFramePx;
+    tc.contentWidth = config_.contentWidth;
+    tc.contentHeight = config_.contentHeight;
+    tc.scalar = config_.filter;
+    // What is projected now is seen with the next camera frame.
+    tc.smoothing.leadFrames = 1.0;
+    tracker_ = std::make_unique<vision::PlanarTracker>(*pair_, tc);
 }
 
 void Daemon::loadState() {
     const std::string path = statePath(config_, "state.json");
-    std::error_code ec;
-    if (!fs::exists(path, ec)) return;
+    stateUnreadable_ = false;
+    if (!present(path)) {
+        stateProblem_.clear();
+        return;
+    }
+    std::string text;
     try {
-        const auto j = nlohmann::json::parse(drivers::readFile(path));
+        text = drivers::readStateFile(path);
+    } catch (const drivers::UnreadableFile& e) {
+        // Kept, and read again later until a command saves a new state.
+        const std::string problem = std::string(e.what()) + "; kept, reading it again later";
+        if (problem != stateProblem_) logLine(problem);
+        stateProblem_ = problem;
+        stateUnreadable_ = true;
+        return;
+    }
+    stateProblem_.clear();
+    try {
+        const auto j = nlohmann::json::parse(text);
         paused_ = j.value("paused", false);
         if (const auto it = j.find("content"); it != j.end()) {
             const std::string kind = it->at("kind").get<std::string>();
@@ -224,6 +268,38 @@ void Daemon::loadState() {
     }
 }
 
+void Daemon::scheduleFilesRetry() {
+    if (filesRetry_) {
+        filesRetry_.setTime(loop_.now() + filesRetryMs_ * 1000);
+        filesRetry_.oneshot();
+    } else {
+        filesRetry_ = loop_.addTimer(loop_.now() + filesRetryMs_ * 1000, [this](uint64_t) { retryFiles(); });
+    }
+    filesRetryMs_ = std::min(kMaxFilesRetryMs, filesRetryMs_ * 2);
+}
+
+void Daemon::retryFiles() {
+    if (calibrationUnreadable_) {
+        const std::string path = statePath(config_, config_.calibration);
+        const std::optional<vision::ProCamPair> fromFile = readCalibration(path);
+        if (!calibrationUnreadable_) {
+            calibrationProblem_.clear();
+            const bool own = !sim_ && !dynamic_cast<drivers::ReplaySource*>(source_.get());
+            if (fromFile && own) {
+                pair_ = fromFile;
+                startTracker();
+                logLine("calibration " + path + " read");
+            } else if (own && !pair_) {
+                calibrationProblem_ = "no calibration file " + path + "; projecting without correction";
+            }
+        }
+    }
+    if (stateUnreadable_) loadState();
+    if (calibrationUnreadable_ || stateUnreadable_) scheduleFilesRetry();
+    else filesRetryMs_ = 1000;
+    publishStatus();
+}
+
 void Daemon::saveState() {
     const nlohmann::json j = {
         {"paused", paused_},
@@ -231,6 +307,9 @@ void Daemon::saveState() {
     };
     try {
         drivers::writeFileAtomic(statePath(config_, "state.json"), j.dump(2) + "\n");
+        // What could not be read is superseded by what was just saved.
+        stateUnreadable_ = false;
+        stateProblem_.clear();
     } catch (const std::exception& e) {
         logLine(e.what());
     }
@@ -240,7 +319,8 @@ void Daemon::startPacing() {
     const double rate = config_.camera == CameraKind::Replay
                             ? dynamic_cast<drivers::ReplaySource&>(*source_).scene().frameRate
                             : config_.frameRate;
-    periodUsec_ = static_cast<uint64_t>(1e6 / rate);
+    // At least a microsecond whatever the rate (the drop count divides by it).
+    periodUsec_ = std::max<uint64_t>(1, static_cast<uint64_t>(1e6 / rate));
     if (!source_) {
         // Camera absent: READY now so systemd does not time the start out;
         // STATUS= says what is missing.
@@ -265,8 +345,11 @@ void Daemon::onTick() {
     try {
         have = source_->next(&frame);
     } catch (const std::exception& e) {
-        logLine(e.what());
-        sourceProblem_ = e.what();
+        // One frame lost, not the source: tried again at the next tick. Only
+        // the source saying it has no more frames ends it.
+        frameError(source_->describe() + ": " + e.what());
+        scheduleTick();
+        return;
     }
     if (!have) {
         if (!sourceEnded_) logLine(source_->describe() + ": no more frames");
@@ -274,7 +357,27 @@ void Daemon::onTick() {
         publishStatus();
         return;
     }
-    processFrame(frame);
+    handleFrame(frame);
+    scheduleTick();
+}
+
+void Daemon::handleFrame(const drivers::Frame& frame) {
+    try {
+        processFrame(frame);
+    } catch (const std::exception& e) {
+        frameError("Failed to process frame " + std::to_string(frame.sequence) + ": " + e.what());
+    }
+}
+
+void Daemon::frameError(const std::string& what) {
+    ++frameErrors_;
+    // Once per distinct problem: a source that fails every frame the same
+    // way is one line, counted in status.
+    if (what != frameErrorText_) logLine(what + "; frame dropped");
+    frameErrorText_ = what;
+}
+
+void Daemon::scheduleTick() {
     // Next deadline one period on; ticks that passed while this frame was
     // being processed are dropped (the simulated world moves on by as many
     // frames), so the pipeline never runs behind a queue.
@@ -311,7 +414,7 @@ void Daemon::onReadable(uint32_t revents) {
 #ifdef KEYSTONE_HAVE_V4L2
     if (auto* v = dynamic_cast<drivers::V4l2Source*>(source_.get())) framesDropped_ = v->dropped();
 #endif
-    if (!frame.image.empty()) processFrame(frame);
+    if (!frame.image.empty()) handleFrame(frame);
 }
 
 void Daemon::sourceLost(const std::string& why) {

@@ -8,6 +8,7 @@
 #include <Eigen/Core>
 #include <cstdint>
 #include <fstream>
+#include <functional>
 #include <memory>
 #include <nlohmann/json.hpp>
 #include <optional>
@@ -33,6 +34,10 @@ struct DaemonOptions {
     std::string configPath;  // re-read on SIGHUP
     std::string socketPath;  // overrides the configuration's when not empty
     std::string tracePath;   // one trace line per frame when not empty ("-": stdout)
+    // Instead of the configured camera and display when set (tests: a
+    // source or display that fails on cue).
+    std::function<std::unique_ptr<drivers::FrameSource>()> sourceFactory;
+    std::function<std::unique_ptr<Display>()> displayFactory;
 };
 
 class Daemon {
@@ -56,6 +61,13 @@ private:
     void setupCalibration();
     void loadState();
     void saveState();
+    // The calibration file's pair; none when it is absent, corrupt (set
+    // aside) or unreadable (kept, calibrationUnreadable_, tried again).
+    std::optional<vision::ProCamPair> readCalibration(const std::string& path);
+    void startTracker();
+    // Tries the state files that could not be read again, with back-off.
+    void retryFiles();
+    void scheduleFilesRetry();
     void startPacing();
 
     // Frames.
@@ -64,6 +76,11 @@ private:
     void sourceLost(const std::string& why);
     void onReopen();
     void processFrame(const drivers::Frame& frame);
+    // processFrame(), an exception out of it counted as a frame error.
+    void handleFrame(const drivers::Frame& frame);
+    void frameError(const std::string& what);
+    // Arms the tick for the next deadline after a frame (or a failed one).
+    void scheduleTick();
     void onSecond();
     void setState(State s);
     void publishStatus();
@@ -103,6 +120,13 @@ private:
     std::string sourceProblem_;
     std::string calibrationProblem_;
     std::string frameSizeProblem_;
+    std::string stateProblem_;
+    bool calibrationUnreadable_ = false;
+    bool stateUnreadable_ = false;
+    Source filesRetry_;
+    uint64_t filesRetryMs_ = 1000;
+    uint64_t frameErrors_ = 0;  // frames lost to an exception (source or processing)
+    std::string frameErrorText_;
 
     State state_ = State::Searching;
     bool paused_ = false;

@@ -77,7 +77,9 @@ nlohmann::json Daemon::status() const {
     if (!sourceProblem_.empty()) j["source_error"] = sourceProblem_;
     if (sourceEnded_) j["source_ended"] = true;
     if (!calibrationProblem_.empty()) j["calibration_error"] = calibrationProblem_;
+    if (!stateProblem_.empty()) j["state_error"] = stateProblem_;
     if (!frameSizeProblem_.empty()) j["frame_size_error"] = frameSizeProblem_;
+    if (frameErrors_) j["frame_errors"] = {{"count", frameErrors_}, {"last", frameErrorText_}};
     // Tracking: the live plane and pre-warp. Paused: the correction being
     // held. Searching: none (what is projected is the last good one, if any,
     // but it no longer describes the wall).

@@ -296,8 +296,8 @@ TEST(DaemonLifecycle, CorruptCalibrationIsSetAside) {
     const json s = c.request({{"cmd", "status"}});
     EXPECT_EQ(s["ok"], true);
     EXPECT_TRUE(s.contains("calibration_error")) << s.dump();
-    EXPECT_TRUE(std::filesystem::exists(dir.path() + "/state/calibration.yml.corrupt"));
-    EXPECT_TRUE(std::filesystem::exists(dir.path() + "/state/state.json.corrupt"));
+    EXPECT_TRUE(std::filesystem::exists(dir.path() + "/state/calibration.yml.corrupt.1"));
+    EXPECT_TRUE(std::filesystem::exists(dir.path() + "/state/state.json.corrupt.1"));
     // The simulated rig wrote a fresh, valid calibration in its place.
     EXPECT_TRUE(std::filesystem::exists(dir.path() + "/state/calibration.yml"));
     EXPECT_NE(d.log().find("calibration.yml"), std::string::npos) << d.log();

@@ -139,3 +139,71 @@ TEST(CalibrationStore, LoadBadFileNamesFileAndKey) {
 
 }  // namespace
 }  // namespace keystone::drivers
+
+namespace keystone::drivers {
+namespace {
+
+std::string readAll(const fs::path& p) {
+    std::ifstream in(p);
+    std::stringstream s;
+    s << in.rdbuf();
+    return s.str();
+}
+
+TEST(CalibrationStore, SizesOutOfRangeNameTheKey) {
+    TempDir dir;
+    const std::string path = (dir.path() / "calibration.yml").string();
+    std::string text = vision::serializeCalibration(samplePair());
+    const auto at = text.find("camera_width: 640");
+    ASSERT_NE(at, std::string::npos);
+    text.replace(at, 17, "camera_width: 2000000");
+    writeFileAtomic(path, text);
+    try {
+        loadCalibrationFile(path);
+        ADD_FAILURE() << "accepted a camera 2000000 pixels wide";
+    } catch (const vision::CalibrationError& e) {
+        EXPECT_EQ(e.key(), "camera_width");
+        EXPECT_NE(std::string(e.what()).find("at most 16384"), std::string::npos) << e.what();
+    }
+}
+
+// A path that opens but cannot be read (a directory: EISDIR) is an
+// unreadable file, not a bad calibration.
+TEST(CalibrationStore, AFileThatCannotBeReadIsNotACorruptOne) {
+    TempDir dir;
+    const fs::path path = dir.path() / "calibration.yml";
+    fs::create_directory(path);
+    try {
+        loadCalibrationFile(path.string());
+        ADD_FAILURE() << "loaded a directory";
+    } catch (const UnreadableFile& e) {
+        EXPECT_NE(std::string(e.what()).find(path.string()), std::string::npos) << e.what();
+        EXPECT_NE(std::string(e.what()).find("Is a directory"), std::string::npos) << e.what();
+    } catch (const std::exception& e) {
+        ADD_FAILURE() << "not an UnreadableFile: " << e.what();
+    }
+    try {
+        loadCalibrationFile((dir.path() / "absent.yml").string());
+        ADD_FAILURE() << "loaded a missing file";
+    } catch (const UnreadableFile&) {
+    }
+}
+
+TEST(CalibrationStore, CorruptFilesAreSetAsideAsNumberedCopies) {
+    TempDir dir;
+    const fs::path path = dir.path() / "state.json";
+    std::ofstream(path) << "first";
+    EXPECT_EQ(setAsideCorrupt(path.string()), path.string() + ".corrupt.1");
+    std::ofstream(path) << "second";
+    EXPECT_EQ(setAsideCorrupt(path.string()), path.string() + ".corrupt.2");
+    std::ofstream(path) << "third";
+    fs::remove(path.string() + ".corrupt.1");
+    EXPECT_EQ(setAsideCorrupt(path.string()), path.string() + ".corrupt.1");
+    EXPECT_FALSE(fs::exists(path));
+    EXPECT_EQ(readAll(path.string() + ".corrupt.1"), "third");
+    EXPECT_EQ(readAll(path.string() + ".corrupt.2"), "second");
+    EXPECT_THROW(setAsideCorrupt(path.string()), std::runtime_error);  // nothing left to move
+}
+
+}  // namespace
+}  // namespace keystone::drivers
