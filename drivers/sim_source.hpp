@@ -42,6 +42,7 @@ private:
     SimSourceOptions options_;
     sim::Scenario scenario_;
     cv::Mat projectorImage_;
+    cv::Mat first_;  // frame 0, rendered by the constructor, until used or the projector image changes
     uint64_t sequence_ = 0;  // frames delivered
     uint64_t tick_ = 0;      // frames of simulated time, delivered or skipped
 };

@@ -25,8 +25,31 @@ double monotonicSeconds() {
     return static_cast<double>(ts.tv_sec) + ts.tv_nsec * 1e-9;
 }
 
+namespace {
+
+// How much more time than a Release build this build's daemon gets:
+// AddressSanitizer with UBSan (the Asan build type) and unoptimised code
+// (Debug) run the pipeline several times slower. keystoned is built with
+// the same flags as this test.
+double buildFactor() {
+#if defined(__SANITIZE_ADDRESS__)
+    return 4.0;
+#elif defined(__has_feature)
+#if __has_feature(address_sanitizer)
+    return 4.0;
+#endif
+#endif
+#ifndef NDEBUG
+    return 3.0;
+#else
+    return 1.0;
+#endif
+}
+
+}  // namespace
+
 double patience() {
-    static const double factor = std::getenv("KEYSTONE_EMULATED") ? 4.0 : 1.0;
+    static const double factor = (std::getenv("KEYSTONE_EMULATED") ? 4.0 : 1.0) * buildFactor();
     return factor;
 }
 

@@ -72,9 +72,10 @@ private:
 };
 
 double monotonicSeconds();
-// How much longer than natively the daemon may take: 4 under the ARM
-// builds' instruction-set emulator (KEYSTONE_EMULATED), else 1. Every
-// timeout of these tests is scaled by it.
+// How much longer than a native Release build the daemon may take: 4 under
+// the ARM builds' instruction-set emulator (KEYSTONE_EMULATED), times 4 in
+// the Asan build, 3 in an unoptimised (Debug) one. Every timeout of these
+// tests is scaled by it.
 double patience();
 // monotonicSeconds() + seconds * patience().
 double deadline(double seconds);
