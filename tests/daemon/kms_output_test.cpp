@@ -68,7 +68,11 @@ ProjectorFrame frameNumber(uint64_t n) {
 TEST(KmsOutput, FlipsAgainAfterTheMasterComesBack) {
     if (const auto why = noDisplay()) GTEST_SKIP() << *why;
     EventLoop loop;
-    KmsOutput out(loop, {});
+    // A small mode where the card has one (virtio-gpu does): frames drawn
+    // by software rendering come quicker.
+    kms::DisplayRequest request;
+    request.mode = kms::parseModeRequest("640x480");
+    KmsOutput out(loop, request);
     if (!out.kms().up()) GTEST_SKIP() << "the display could not be set up (another DRM master?): " << out.kms().problem();
     const std::string path = deviceName(out.kms().fd());
     ASSERT_FALSE(path.empty());
@@ -77,7 +81,9 @@ TEST(KmsOutput, FlipsAgainAfterTheMasterComesBack) {
     ASSERT_NE(drmIsMaster(watcher.device.fd()), 1);
 
     // A new frame every 4 ms, as a camera would give them; a script of
-    // phases on the same timer.
+    // phases on the same timer. Generous limits: in the guest (llvmpipe
+    // under TCG) a 1280x800 frame takes up to seconds.
+    constexpr uint64_t kPhaseUsec = 60000000;
     enum class Phase { Showing, Taken, Recovering, After, Done } phase = Phase::Showing;
     uint64_t n = 0, phaseStart = loop.now(), shownAtRecovery = 0;
     int fdBefore = -1, fdAfter = -1;
@@ -90,12 +96,15 @@ TEST(KmsOutput, FlipsAgainAfterTheMasterComesBack) {
         phaseStart = now;
     };
     Source tick;
-    tick = loop.addTimer(loop.now(), [&](uint64_t now) {
+    tick = loop.addTimer(loop.now(), [&](uint64_t) {
         out.show(frameNumber(++n));
+        // The clock, not the time the timer was due: a tick late behind a
+        // slow frame must not make the phases' time run ahead.
+        const uint64_t now = loop.now();
         const uint64_t inPhase = now - phaseStart;
         switch (phase) {
             case Phase::Showing:
-                if (out.kms().framesShown() >= 10) {
+                if (out.kms().framesShown() >= 3) {
                     fdBefore = out.kms().fd();
                     generationBefore = out.kms().generation();
                     // Another program takes the display: the master that was
@@ -104,8 +113,8 @@ TEST(KmsOutput, FlipsAgainAfterTheMasterComesBack) {
                     other.emplace(kms::KmsDevice::open(path));
                     if (drmIsMaster(other->fd()) != 1) failure = "a new open of " + path + " did not become master";
                     next(Phase::Taken, now);
-                } else if (inPhase > 5000000) {
-                    failure = "fewer than 10 frames shown in 5 s";
+                } else if (inPhase > kPhaseUsec) {
+                    failure = "fewer than 3 frames shown in 60 s";
                 }
                 break;
             case Phase::Taken:
@@ -114,8 +123,8 @@ TEST(KmsOutput, FlipsAgainAfterTheMasterComesBack) {
                 if (!out.kms().up() && out.kms().generation() > generationBefore) {
                     other.reset();
                     next(Phase::Recovering, now);
-                } else if (inPhase > 5000000) {
-                    failure = "the display did not notice the lost master and retry within 5 s";
+                } else if (inPhase > kPhaseUsec) {
+                    failure = "the display did not notice the lost master and retry within 60 s";
                 }
                 break;
             case Phase::Recovering:
@@ -123,17 +132,17 @@ TEST(KmsOutput, FlipsAgainAfterTheMasterComesBack) {
                     fdAfter = out.kms().fd();
                     shownAtRecovery = out.kms().framesShown();
                     next(Phase::After, now);
-                } else if (inPhase > 10000000) {
-                    failure = "not back within 10 s of the master being free: " + out.kms().problem();
+                } else if (inPhase > kPhaseUsec) {
+                    failure = "not back within 60 s of the master being free: " + out.kms().problem();
                 }
                 break;
             case Phase::After:
                 framebuffersAfter.insert(watcher.framebuffer());
-                if (out.kms().framesShown() >= shownAtRecovery + 30 && framebuffersAfter.size() >= 2) {
+                if (out.kms().framesShown() >= shownAtRecovery + 8 && framebuffersAfter.size() >= 2) {
                     next(Phase::Done, now);
-                } else if (inPhase > 5000000) {
+                } else if (inPhase > kPhaseUsec) {
                     failure = "after the recovery " + std::to_string(out.kms().framesShown() - shownAtRecovery) +
-                              " frames flipped in 5 s, " + std::to_string(framebuffersAfter.size()) +
+                              " frames flipped in 60 s, " + std::to_string(framebuffersAfter.size()) +
                               " framebuffer(s) scanned out";
                 }
                 break;
