@@ -126,7 +126,7 @@ if(NOT CMAKE_CROSSCOMPILING AND CMAKE_SYSTEM_PROCESSOR MATCHES "^(x86_64|AMD64)$
     set_tests_properties(vm.v4l2_vivid PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300 RUN_SERIAL TRUE)
   endif()
   add_test(NAME vm.kms_virtio_gpu COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/vm/kms_virtio_gpu.sh ${CMAKE_BINARY_DIR}/bin)
-  set_tests_properties(vm.kms_virtio_gpu PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300 RUN_SERIAL TRUE)
+  set_tests_properties(vm.kms_virtio_gpu PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 420 RUN_SERIAL TRUE)
   # The renderer's dma-buf import on virtio-gpu (kms_swrast), where the
   # DmaBuf* cases of test_gl that skip on a machine without /dev/dri run.
   if(TARGET test_gl)

@@ -12,9 +12,9 @@ fail() { echo "FAIL: $*"; exit 1; }
 
 in_virtio_gpu_guest() {
     "${src:?}/scripts/vm/run-in-vm" --check || { rc=$?; [ $rc -eq 77 ] && echo "SKIP: no qemu guest possible"; exit $rc; }
-    # Some 60 s on an idle machine (most of it llvmpipe under TCG); the
+    # Some 60-100 s on an idle machine (most of it llvmpipe under TCG); the
     # timeout allows for a loaded one.
-    "$src/scripts/vm/run-in-vm" --timeout 240 --qemu -device --qemu virtio-gpu-pci -- sh "$1" "$2"
+    "$src/scripts/vm/run-in-vm" --timeout 360 --qemu -device --qemu virtio-gpu-pci -- sh "$1" "$2"
     rc=$?
     [ $rc -eq 0 ] || { echo "FAIL: the guest test exited $rc" >&2; exit 1; }
 }
