@@ -164,6 +164,9 @@ Config parseConfig(const std::string& text, const std::string& path) {
                          {"socket", r.string(&c.socketPath, nonEmpty)},
                          {"control_group", r.string(&c.controlGroup)},
                          {"max_clients", r.integer(&c.maxClients, 1, 1024)},
+                         {"max_clients_per_uid", r.integer(&c.maxClientsPerUid, 1, 1024)},
+                         {"idle_timeout", r.number(&c.idleTimeoutSec, 0, 86400)},
+                         {"worker_queue", r.integer(&c.workerQueue, 1, 1024)},
                          {"watchdog", r.boolean(&c.watchdog)},
                      });
     std::string source, display, filter;

@@ -41,6 +41,9 @@ struct Config {
     std::string socketPath;      // empty: $RUNTIME_DIRECTORY/control.sock, else /run/keystoned/control.sock
     std::string controlGroup = "keystone";  // may send mutating commands (with root and our own user)
     int maxClients = 16;
+    int maxClientsPerUid = 8;      // connections of one uid (root and the daemon's user aside)
+    double idleTimeoutSec = 60;    // a connection silent this long is closed; 0: never
+    int workerQueue = 16;          // file jobs waiting for the worker before `busy`
     bool watchdog = true;
 
     // [camera]

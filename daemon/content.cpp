@@ -86,26 +86,72 @@ Content::Content(const ContentSpec& spec, int width, int height) : spec_(spec), 
             break;
         }
         case ContentKind::Video: {
-            video_ = std::make_unique<cv::VideoCapture>(spec.value);
+            auto capture = std::make_unique<cv::VideoCapture>(spec.value);
             cv::Mat first;
-            if (!video_->isOpened() || !video_->read(first) || first.empty())
+            if (!capture->isOpened() || !capture->read(first) || first.empty())
                 throw std::runtime_error("Failed to open video " + spec.value + ": missing or not a video");
             still_ = fit(toBgr(first), size_);
+            video_ = std::make_unique<VideoDecoder>(std::move(capture), size_);
             break;
         }
     }
 }
 
 const cv::Mat& Content::frame() {
-    if (!video_) return still_;
-    cv::Mat next;
-    if (!video_->read(next) || next.empty()) {
-        // Loop: rewind; a video that cannot rewind keeps its last frame.
-        video_->set(cv::CAP_PROP_POS_FRAMES, 0);
-        if (!video_->read(next) || next.empty()) return still_;
+    if (video_) {
+        cv::Mat next;
+        if (video_->next(&next)) still_ = std::move(next);
     }
-    still_ = fit(toBgr(next), size_);
     return still_;
+}
+
+VideoDecoder::VideoDecoder(std::unique_ptr<cv::VideoCapture> video, cv::Size size, size_t ahead)
+    : video_(std::move(video)), size_(size), ahead_(std::max<size_t>(1, ahead)) {
+    thread_ = std::thread([this] { run(); });
+}
+
+VideoDecoder::~VideoDecoder() {
+    {
+        std::lock_guard lock(mutex_);
+        stopping_ = true;
+    }
+    space_.notify_one();
+    thread_.join();
+}
+
+bool VideoDecoder::next(cv::Mat* frame) {
+    {
+        std::lock_guard lock(mutex_);
+        if (ready_.empty()) return false;
+        *frame = std::move(ready_.front());
+        ready_.pop_front();
+    }
+    space_.notify_one();
+    return true;
+}
+
+void VideoDecoder::run() {
+    bool rewound = false;
+    for (;;) {
+        {
+            std::unique_lock lock(mutex_);
+            space_.wait(lock, [this] { return stopping_ || ready_.size() < ahead_; });
+            if (stopping_) return;
+        }
+        cv::Mat raw;
+        if (!video_->read(raw) || raw.empty()) {
+            // At the end: rewind; a video that cannot rewind keeps its last
+            // frame (nothing more is decoded).
+            if (rewound) return;
+            video_->set(cv::CAP_PROP_POS_FRAMES, 0);
+            rewound = true;
+            continue;
+        }
+        rewound = false;
+        cv::Mat fitted = fit(toBgr(raw), size_);
+        std::lock_guard lock(mutex_);
+        ready_.push_back(std::move(fitted));
+    }
 }
 
 }  // namespace keystone::daemon

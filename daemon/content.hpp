@@ -2,10 +2,14 @@
 // image or a video, always delivered at the configured content size.
 #pragma once
 
+#include <condition_variable>
+#include <deque>
 #include <memory>
+#include <mutex>
 #include <opencv2/core.hpp>
 #include <opencv2/videoio.hpp>
 #include <string>
+#include <thread>
 
 #include "daemon/protocol.hpp"
 
@@ -17,23 +21,54 @@ bool isPatternName(const std::string& name);
 std::string patternList();  // "checkerboard, grid, ..." for messages
 cv::Mat renderPattern(const std::string& name, int width, int height);
 
+// Decodes a video ahead on a thread of its own, a few frames fitted to the
+// content size, so the loop only takes a ready frame and never waits on the
+// codec. The video starts over at its end.
+class VideoDecoder {
+public:
+    // Takes the opened capture; `first` is the frame already read from it.
+    VideoDecoder(std::unique_ptr<cv::VideoCapture> video, cv::Size size, size_t ahead = 3);
+    ~VideoDecoder();
+    VideoDecoder(const VideoDecoder&) = delete;
+    VideoDecoder& operator=(const VideoDecoder&) = delete;
+
+    // The next decoded frame, if one is ready; never blocks on decoding.
+    bool next(cv::Mat* frame);
+
+private:
+    void run();
+
+    std::unique_ptr<cv::VideoCapture> video_;
+    cv::Size size_;
+    size_t ahead_;
+    std::mutex mutex_;
+    std::condition_variable space_;
+    std::deque<cv::Mat> ready_;
+    bool stopping_ = false;
+    std::thread thread_;
+};
+
 class Content {
 public:
     // Opens the content: renders the pattern, reads and scales the image,
     // opens the video. Throws std::runtime_error naming the file on failure,
     // so a bad `content` command leaves the current content in place.
+    // Opening a file blocks: the daemon does it on its worker.
     Content(const ContentSpec& spec, int width, int height);
 
     const ContentSpec& spec() const { return spec_; }
+    // The file it was opened from has been renamed to `path`.
+    void moved(const std::string& path) { spec_.value = path; }
     // The picture for this output frame (BGR8, content size). A video moves
-    // on one frame per call and starts over at its end.
+    // on by the frame decoded ahead, when one is ready, else shows its last
+    // frame again; it starts over at its end.
     const cv::Mat& frame();
 
 private:
     ContentSpec spec_;
     cv::Size size_;
     cv::Mat still_;
-    std::unique_ptr<cv::VideoCapture> video_;
+    std::unique_ptr<VideoDecoder> video_;
 };
 
 }  // namespace keystone::daemon

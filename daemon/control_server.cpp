@@ -1,6 +1,7 @@
 #include "daemon/control_server.hpp"
 
 #include <fcntl.h>
+#include <poll.h>
 #include <sys/epoll.h>
 #include <sys/socket.h>
 #include <sys/stat.h>
@@ -13,10 +14,27 @@
 #include <cstdio>
 #include <cstring>
 #include <stdexcept>
+#include <utility>
 
 namespace keystone::daemon {
 
 namespace {
+
+// Requests of one client handled per wake-up before the loop moves on.
+constexpr int kRequestsPerWake = 4;
+// Input read ahead of the requests handled; reading stops above it until
+// the buffered lines are done (a line may be 64 KiB, so two fit).
+constexpr size_t kInputCap = 2 * kMaxLineBytes + 2;
+// Descriptors a client may have passed and not yet used.
+constexpr size_t kMaxQueuedFds = 4;
+// How long the listening socket rests when descriptors have run out.
+constexpr uint64_t kAcceptBackoffUsec = 250000;
+
+// Dispatch order of sources ready at once: clients (their hang-ups
+// included) before new connections, leftover requests last.
+constexpr int64_t kClientPriority = 0;
+constexpr int64_t kListenPriority = 10;
+constexpr int64_t kPumpPriority = 20;
 
 [[noreturn]] void fail(const std::string& what, int err) {
     throw std::runtime_error("Failed to " + what + ": " + std::strerror(err));
@@ -67,12 +85,22 @@ struct ControlServer::Client {
     Source io;
     PeerCredentials peer;
     std::string in;
+    size_t consumed = 0;  // bytes of `in` already handled
+    std::deque<drivers::UniqueFd> fds;  // passed, not yet taken by a request
     std::string out;
+    uint64_t lastActivityUsec = 0;
     bool subscribed = false;
-    bool closing = false;  // close once `out` is flushed
+    bool awaiting = false;  // a deferred reply is due; later lines wait
+    bool queued = false;    // has complete lines left for the pump
+    bool closing = false;   // close once everything is answered and flushed
     bool readDone = false;  // EOF seen or reading stopped
     bool dead = false;
+
+    bool hasLine() const { return in.find('\n', consumed) != std::string::npos; }
+    size_t buffered() const { return in.size() - consumed; }
 };
+
+bool PeerCredentials::privileged() const { return uid == 0 || uid == ::geteuid(); }
 
 ControlServer::ControlServer(EventLoop& loop, ControlServerOptions options, Handler handler)
     : loop_(loop), options_(std::move(options)), handler_(std::move(handler)) {
@@ -88,13 +116,24 @@ ControlServer::ControlServer(EventLoop& loop, ControlServerOptions options, Hand
         bindSocket();
     }
     listenSource_ = loop_.addIo(listenFd_.get(), EPOLLIN, [this](uint32_t) { onAccept(); });
+    listenSource_.setPriority(kListenPriority);
+    acceptBackoff_ = loop_.addTimer(0, [this](uint64_t) { listenSource_.enable(); });
+    acceptBackoff_.disable();
     sweepSource_ = loop_.addDefer([this] { sweep(); });
+    pumpSource_ = loop_.addDefer([this] { pump(); });
+    pumpSource_.setPriority(kPumpPriority);
+    idleSource_ = loop_.addTimer(0, [this](uint64_t) { onIdleCheck(); });
+    idleSource_.disable();
+    armIdleCheck();
 }
 
 ControlServer::~ControlServer() {
     clients_.clear();
     listenSource_.reset();
+    acceptBackoff_.reset();
     sweepSource_.reset();
+    pumpSource_.reset();
+    idleSource_.reset();
     if (ownSocketFile_) ::unlink(options_.path.c_str());
 }
 
@@ -123,7 +162,9 @@ void ControlServer::bindSocket() {
     ownSocketFile_ = true;
     if (::chmod(options_.path.c_str(), 0660) != 0) fail("set the mode of " + options_.path, errno);
     setControlGroup(options_.controlGroup);
-    if (::listen(listenFd_.get(), 16) != 0) fail("listen on " + options_.path, errno);
+    // A backlog deep enough for a burst of clients connecting at once (the
+    // kernel caps it at net.core.somaxconn).
+    if (::listen(listenFd_.get(), 64) != 0) fail("listen on " + options_.path, errno);
 }
 
 void ControlServer::setControlGroup(std::optional<gid_t> group) {
@@ -133,8 +174,13 @@ void ControlServer::setControlGroup(std::optional<gid_t> group) {
                      static_cast<unsigned>(*group), std::strerror(errno));
 }
 
+void ControlServer::setIdleTimeout(double seconds) {
+    options_.idleTimeoutSec = seconds;
+    armIdleCheck();
+}
+
 bool ControlServer::authorized(const PeerCredentials& peer) const {
-    if (peer.uid == 0 || peer.uid == ::geteuid()) return true;
+    if (peer.privileged()) return true;
     if (!options_.controlGroup) return false;
     const gid_t g = *options_.controlGroup;
     return peer.gid == g || std::find(peer.groups.begin(), peer.groups.end(), g) != peer.groups.end();
@@ -145,26 +191,85 @@ void ControlServer::onAccept() {
     for (;;) {
         drivers::UniqueFd fd(::accept4(listenFd_.get(), nullptr, nullptr, SOCK_NONBLOCK | SOCK_CLOEXEC));
         if (!fd) {
-            if (errno == EINTR || errno == ECONNABORTED) continue;
-            if (errno != EAGAIN && errno != EWOULDBLOCK)
-                std::fprintf(stderr, "keystoned: Failed to accept a control connection: %s\n", std::strerror(errno));
+            const int err = errno;
+            if (err == EINTR || err == ECONNABORTED) continue;
+            if (err == EMFILE || err == ENFILE) {
+                // The connection stays in the backlog and the socket stays
+                // readable: rest it, or the loop spins on accept4.
+                if (!descriptorsLogged_)
+                    std::fprintf(stderr, "keystoned: Failed to accept a control connection: %s; pausing new "
+                                         "connections while descriptors are short\n", std::strerror(err));
+                descriptorsLogged_ = true;
+                listenSource_.disable();
+                acceptBackoff_.setTime(loop_.now() + kAcceptBackoffUsec);
+                acceptBackoff_.oneshot();
+                return;
+            }
+            if (err != EAGAIN && err != EWOULDBLOCK)
+                std::fprintf(stderr, "keystoned: Failed to accept a control connection: %s\n", std::strerror(err));
             return;
         }
-        if (clients_.size() >= static_cast<size_t>(std::max(0, options_.maxClients))) {
+        descriptorsLogged_ = false;
+        const PeerCredentials peer = peerOf(fd.get());
+        std::string why;
+        if (!admit(peer, &why)) {
             // One best-effort line, then close: the socket buffer of a fresh
             // connection always has room for it.
-            const std::string line = toLine(errorReply(errc::kBusy, "too many clients"));
+            const std::string line = toLine(errorReply(errc::kBusy, why));
             [[maybe_unused]] const ssize_t n = ::send(fd.get(), line.data(), line.size(), MSG_NOSIGNAL | MSG_DONTWAIT);
             continue;
         }
         auto c = std::make_unique<Client>();
         c->id = nextClientId_++;
-        c->peer = peerOf(fd.get());
+        c->peer = peer;
         c->fd = std::move(fd);
+        c->lastActivityUsec = loop_.now();
         Client* raw = c.get();
         c->io = loop_.addIo(c->fd.get(), EPOLLIN, [this, raw](uint32_t revents) { onClientEvent(*raw, revents); });
+        c->io.setPriority(kClientPriority);
         clients_.push_back(std::move(c));
+        ++live_;
     }
+}
+
+bool ControlServer::admit(const PeerCredentials& peer, std::string* why) {
+    const size_t limit = static_cast<size_t>(std::max(0, options_.maxClients));
+    const size_t reserved = static_cast<size_t>(std::max(0, options_.reservedSlots));
+    auto sameUid = [&] {
+        size_t n = 0;
+        for (const auto& c : clients_) n += !c->dead && c->peer.uid == peer.uid;
+        return n;
+    };
+    const size_t need = peer.privileged() ? limit + reserved : limit;
+    if (live_ >= need) reapHungUp();
+    if (live_ >= need) {
+        *why = "too many clients";
+        return false;
+    }
+    if (!peer.privileged() && sameUid() >= static_cast<size_t>(std::max(0, options_.maxClientsPerUid))) {
+        reapHungUp();
+        if (sameUid() >= static_cast<size_t>(std::max(0, options_.maxClientsPerUid))) {
+            *why = "too many clients of uid " + std::to_string(peer.uid);
+            return false;
+        }
+    }
+    return true;
+}
+
+void ControlServer::reapHungUp() {
+    // Clients that closed their end while their hang-up is still queued in
+    // the loop would otherwise hold slots a newcomer needs. A client that
+    // has closed both ways can read no reply, so nothing is lost.
+    std::vector<pollfd> fds;
+    std::vector<Client*> who;
+    for (auto& c : clients_) {
+        if (c->dead) continue;
+        fds.push_back({c->fd.get(), POLLIN, 0});
+        who.push_back(c.get());
+    }
+    if (fds.empty() || ::poll(fds.data(), fds.size(), 0) <= 0) return;
+    for (size_t i = 0; i < fds.size(); ++i)
+        if (fds[i].revents & (POLLHUP | POLLERR)) kill(*who[i]);
 }
 
 void ControlServer::onClientEvent(Client& c, uint32_t revents) {
@@ -172,43 +277,80 @@ void ControlServer::onClientEvent(Client& c, uint32_t revents) {
     if (revents & EPOLLOUT) flush(c);
     if (!c.dead && !c.readDone && (revents & (EPOLLIN | EPOLLHUP | EPOLLERR))) readFrom(c);
     if (!c.dead && (revents & EPOLLERR)) kill(c);
+    if (!c.dead) process(c);
     if (!c.dead) updateEvents(c);
 }
 
 void ControlServer::readFrom(Client& c) {
-    // Bounded work per wake-up, so one chatty client cannot hold the loop:
-    // what is left is read on the next iteration (level-triggered).
+    // Bounded work per wake-up: at most kInputCap buffered; what is left in
+    // the socket is read once the buffered lines are done.
     char buf[16384];
-    for (int round = 0; round < 8 && !c.dead && !c.readDone; ++round) {
-        const ssize_t n = ::recv(c.fd.get(), buf, sizeof buf, MSG_DONTWAIT);
+    alignas(cmsghdr) char control[CMSG_SPACE(sizeof(int) * kMaxQueuedFds)];
+    for (int round = 0; round < 8 && !c.dead && !c.readDone && c.buffered() < kInputCap; ++round) {
+        iovec iov{buf, sizeof buf};
+        msghdr msg{};
+        msg.msg_iov = &iov;
+        msg.msg_iovlen = 1;
+        msg.msg_control = control;
+        msg.msg_controllen = sizeof control;
+        const ssize_t n = ::recvmsg(c.fd.get(), &msg, MSG_DONTWAIT | MSG_CMSG_CLOEXEC);
         if (n < 0) {
             if (errno == EINTR) continue;
             if (errno == EAGAIN || errno == EWOULDBLOCK) break;
             kill(c);
             return;
         }
+        for (cmsghdr* cm = CMSG_FIRSTHDR(&msg); cm; cm = CMSG_NXTHDR(&msg, cm)) {
+            if (cm->cmsg_level != SOL_SOCKET || cm->cmsg_type != SCM_RIGHTS) continue;
+            const size_t count = (cm->cmsg_len - CMSG_LEN(0)) / sizeof(int);
+            for (size_t i = 0; i < count; ++i) {
+                int passed = -1;
+                std::memcpy(&passed, CMSG_DATA(cm) + i * sizeof(int), sizeof passed);
+                drivers::UniqueFd owned(passed);
+                // More than a few unused ones: closed, not hoarded.
+                if (c.fds.size() < kMaxQueuedFds) c.fds.push_back(std::move(owned));
+            }
+        }
+        c.lastActivityUsec = loop_.now();
         if (n == 0) {
             c.readDone = true;
             c.closing = true;  // answer what is complete, then close
             break;
         }
         c.in.append(buf, static_cast<size_t>(n));
-        size_t start = 0;
-        for (;;) {
-            const size_t nl = c.in.find('\n', start);
-            if (nl == std::string::npos) break;
-            handleLine(c, std::string_view(c.in).substr(start, nl - start));
-            start = nl + 1;
-            if (c.dead || c.readDone) break;
-        }
-        c.in.erase(0, start);
-        if (!c.readDone && c.in.size() > kMaxLineBytes) {
-            send(c, errorReply(errc::kLineTooLong, "line longer than 65536 bytes; closing the connection"));
-            c.in.clear();
-            c.readDone = true;
-            c.closing = true;
-        }
     }
+}
+
+void ControlServer::process(Client& c) {
+    c.queued = false;
+    for (int handled = 0; !c.dead && !c.awaiting && !(c.readDone && c.in.empty()); ++handled) {
+        const size_t nl = c.in.find('\n', c.consumed);
+        if (nl == std::string::npos) {
+            if (c.buffered() > kMaxLineBytes) {
+                send(c, errorReply(errc::kLineTooLong, "line longer than 65536 bytes; closing the connection"));
+                c.in.clear();
+                c.consumed = 0;
+                c.readDone = true;
+                c.closing = true;
+            }
+            break;
+        }
+        if (handled == kRequestsPerWake) {
+            // The rest waits: the loop serves everyone else first.
+            c.queued = true;
+            pumpSource_.oneshot();
+            break;
+        }
+        const size_t start = c.consumed;
+        c.consumed = nl + 1;
+        handleLine(c, std::string_view(c.in).substr(start, nl - start));
+    }
+    if (c.dead) return;
+    if (c.consumed > 0 && (c.consumed == c.in.size() || c.consumed >= kMaxLineBytes)) {
+        c.in.erase(0, c.consumed);
+        c.consumed = 0;
+    }
+    flush(c);
 }
 
 void ControlServer::handleLine(Client& c, std::string_view line) {
@@ -218,6 +360,8 @@ void ControlServer::handleLine(Client& c, std::string_view line) {
         send(c, errorReply(errc::kLineTooLong, "line longer than 65536 bytes; closing the connection"));
         c.readDone = true;
         c.closing = true;
+        c.in.clear();
+        c.consumed = 0;
         return;
     }
     ParseResult parsed = parseRequest(line);
@@ -226,8 +370,21 @@ void ControlServer::handleLine(Client& c, std::string_view line) {
         return;
     }
     const Request& request = std::get<Request>(parsed);
-    nlohmann::json reply;
-    if (isMutating(request.command) && !authorized(c.peer)) {
+    RequestContext context;
+    context.client = c.id;
+    context.id = request.id;
+    context.peer = c.peer;
+    std::optional<nlohmann::json> reply;
+    if (request.passedFd) {
+        if (c.fds.empty()) {
+            reply = errorReply(errc::kBadRequest, "'fd' is set but no descriptor came with the request");
+        } else {
+            context.fd = std::move(c.fds.front());
+            c.fds.pop_front();
+        }
+    }
+    if (reply) {
+    } else if (isMutating(request.command) && !authorized(c.peer)) {
         reply = errorReply(errc::kPermissionDenied,
                            std::string("'") + toString(request.command) + "' needs root or the control group");
     } else if (request.command == Command::Subscribe) {
@@ -235,13 +392,43 @@ void ControlServer::handleLine(Client& c, std::string_view line) {
         reply = okReply({{"subscribed", true}});
     } else {
         try {
-            reply = handler_(request);
+            reply = handler_(request, context);
+            if (!reply) {
+                c.awaiting = true;
+                return;
+            }
         } catch (const std::exception& e) {
             reply = errorReply(errc::kFailed, e.what());
         }
     }
-    if (request.id) reply["id"] = *request.id;
-    send(c, reply);
+    if (request.id) (*reply)["id"] = *request.id;
+    send(c, *reply);
+}
+
+void ControlServer::reply(uint64_t client, nlohmann::json j) {
+    for (auto& c : clients_) {
+        if (c->id != client) continue;
+        if (c->dead || !c->awaiting) return;
+        c->awaiting = false;
+        send(*c, j);
+        if (c->dead) return;
+        c->lastActivityUsec = loop_.now();
+        // Its waiting lines come next, through the pump like any leftover.
+        if (c->hasLine()) {
+            c->queued = true;
+            pumpSource_.oneshot();
+        }
+        updateEvents(*c);
+        return;
+    }
+}
+
+void ControlServer::pump() {
+    for (auto& c : clients_) {
+        if (c->dead || !c->queued) continue;
+        process(*c);
+        if (!c->dead) updateEvents(*c);
+    }
 }
 
 void ControlServer::send(Client& c, const nlohmann::json& j) {
@@ -256,6 +443,10 @@ void ControlServer::send(Client& c, const nlohmann::json& j) {
     flush(c);
 }
 
+bool ControlServer::finished(const Client& c) const {
+    return c.closing && c.out.empty() && !c.awaiting && !c.hasLine();
+}
+
 void ControlServer::flush(Client& c) {
     while (!c.dead && !c.out.empty()) {
         const ssize_t n = ::send(c.fd.get(), c.out.data(), c.out.size(), MSG_NOSIGNAL | MSG_DONTWAIT);
@@ -267,23 +458,32 @@ void ControlServer::flush(Client& c) {
         }
         c.out.erase(0, static_cast<size_t>(n));
     }
-    if (!c.dead && c.closing && c.out.empty()) kill(c);
+    if (!c.dead && finished(c)) kill(c);
 }
 
 void ControlServer::updateEvents(Client& c) {
-    uint32_t events = 0;
-    if (!c.readDone) events |= EPOLLIN;
-    if (!c.out.empty()) events |= EPOLLOUT;
-    if (events == 0) {
+    if (c.dead) return;
+    if (finished(c)) {
         kill(c);
         return;
     }
+    uint32_t events = 0;
+    if (!c.readDone && c.buffered() < kInputCap) events |= EPOLLIN;
+    if (!c.out.empty()) events |= EPOLLOUT;
+    if (events == 0) {
+        // Waiting for a deferred reply or the pump with nothing to read or
+        // write: off, or a hang-up would wake the loop over and over.
+        c.io.disable();
+        return;
+    }
     c.io.setIoEvents(events);
+    c.io.enable();
 }
 
 void ControlServer::kill(Client& c) {
     if (c.dead) return;
     c.dead = true;
+    --live_;
     // Stop its events now; the Source itself goes in sweep(), outside its
     // own callback.
     c.io.disable();
@@ -292,6 +492,38 @@ void ControlServer::kill(Client& c) {
 
 void ControlServer::sweep() {
     clients_.remove_if([](const std::unique_ptr<Client>& c) { return c->dead; });
+}
+
+void ControlServer::armIdleCheck() {
+    if (!idleSource_) return;
+    if (options_.idleTimeoutSec <= 0) {
+        idleSource_.disable();
+        return;
+    }
+    // Checked a few times per timeout: closed within 1.25 timeouts.
+    const double period = std::clamp(options_.idleTimeoutSec / 4, 0.05, 5.0);
+    idleSource_.setTime(loop_.now() + static_cast<uint64_t>(period * 1e6));
+    idleSource_.oneshot();
+}
+
+void ControlServer::onIdleCheck() {
+    const uint64_t now = loop_.now();
+    const auto limit = static_cast<uint64_t>(options_.idleTimeoutSec * 1e6);
+    for (auto& c : clients_) {
+        // Subscribers listen by design; a client waiting for its reply is
+        // not idle.
+        if (c->dead || c->subscribed || c->awaiting || c->closing) continue;
+        if (now - c->lastActivityUsec < limit) continue;
+        char why[96];
+        std::snprintf(why, sizeof why, "no request for %g s; closing the connection", options_.idleTimeoutSec);
+        send(*c, errorReply(errc::kTimeout, why));
+        c->readDone = true;
+        c->closing = true;
+        c->in.clear();
+        c->consumed = 0;
+        if (!c->dead) updateEvents(*c);
+    }
+    armIdleCheck();
 }
 
 void ControlServer::broadcast(const nlohmann::json& event) {

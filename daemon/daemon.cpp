@@ -66,6 +66,7 @@ const char* toString(State s) {
 
 Daemon::Daemon(EventLoop& loop, Config config, DaemonOptions options)
     : loop_(loop), config_(std::move(config)), options_(std::move(options)) {
+    worker_ = std::make_unique<Worker>(loop_, static_cast<size_t>(config_.workerQueue));
     {
         std::error_code ec;
         fs::create_directories(stateDirectory(config_), ec);
@@ -90,8 +91,11 @@ Daemon::Daemon(EventLoop& loop, Config config, DaemonOptions options)
     ControlServerOptions so;
     so.path = options_.socketPath.empty() ? socketPath(config_) : options_.socketPath;
     so.maxClients = config_.maxClients;
+    so.maxClientsPerUid = config_.maxClientsPerUid;
+    so.idleTimeoutSec = config_.idleTimeoutSec;
     so.controlGroup = resolveGroup(config_.controlGroup);
-    server_ = std::make_unique<ControlServer>(loop_, so, [this](const Request& r) { return handle(r); });
+    server_ = std::make_unique<ControlServer>(loop_, so,
+                                              [this](const Request& r, RequestContext& c) { return handle(r, c); });
 
     second_ = loop_.addTimer(loop_.now() + 1000000, [this](uint64_t) { onSecond(); });
     secondStartUsec_ = loop_.now();
@@ -102,6 +106,8 @@ Daemon::Daemon(EventLoop& loop, Config config, DaemonOptions options)
 }
 
 Daemon::~Daemon() {
+    // The recording's frames and its sync are queued; the worker finishes
+    // them as it goes.
     if (recorder_) stopRecording("shutting down");
 }
 
@@ -212,6 +218,7 @@ void Daemon::loadState() {
             else if (kind == "image") spec.kind = ContentKind::Image;
             else if (kind == "video") spec.kind = ContentKind::Video;
             else throw std::runtime_error("content.kind: unknown '" + kind + "'");
+            if (it->contains("name")) contentName_ = it->at("name").get<std::string>();
             try {
                 content_ = std::make_unique<Content>(spec, config_.contentWidth, config_.contentHeight);
             } catch (const std::exception& e) {
@@ -225,15 +232,36 @@ void Daemon::loadState() {
 }
 
 void Daemon::saveState() {
-    const nlohmann::json j = {
+    // Written on the worker (two fsyncs), coalesced: while one write is on
+    // its way, changes only mark the state dirty, and one more write after
+    // it takes the state as it is then. A storm of pause/resume costs two
+    // writes, not two per command.
+    if (stateWriting_) {
+        stateDirty_ = true;
+        return;
+    }
+    nlohmann::json j = {
         {"paused", paused_},
         {"content", {{"kind", toString(content_->spec().kind)}, {"value", content_->spec().value}}},
     };
-    try {
-        drivers::writeFileAtomic(statePath(config_, "state.json"), j.dump(2) + "\n");
-    } catch (const std::exception& e) {
-        logLine(e.what());
-    }
+    if (!contentName_.empty()) j["content"]["name"] = contentName_;
+    stateWriting_ = true;
+    stateDirty_ = false;
+    worker_->post(
+        [this, path = statePath(config_, "state.json"), text = j.dump(2) + "\n"]() -> Worker::Completion {
+            std::string error;
+            try {
+                drivers::writeFileAtomic(path, text);
+            } catch (const std::exception& e) {
+                error = e.what();
+            }
+            return [this, error] {
+                if (!error.empty()) logLine(error);
+                stateWriting_ = false;
+                if (stateDirty_) saveState();
+            };
+        },
+        /*reserved=*/true);
 }
 
 void Daemon::startPacing() {
@@ -344,13 +372,9 @@ void Daemon::onReopen() {
 void Daemon::processFrame(const drivers::Frame& frame) {
     const auto start = std::chrono::steady_clock::now();
     lastCamera_ = frame.image;
-    if (recorder_) {
-        try {
-            recorder_->addFrame(frame.image);
-        } catch (const std::exception& e) {
-            stopRecording(e.what());
-        }
-    }
+    // Queued for the worker, or dropped and counted when it is behind:
+    // never encoded here.
+    if (recorder_) recorder_->addFrame(frame.image);
     vision::TrackResult result;
     bool ran = false;
     if (!paused_ && tracker_) {
@@ -487,6 +511,10 @@ void Daemon::reload() {
     config_.content = next.content;
     config_.controlGroup = next.controlGroup;
     config_.maxClients = next.maxClients;
+    config_.maxClientsPerUid = next.maxClientsPerUid;
+    config_.idleTimeoutSec = next.idleTimeoutSec;
+    server_->setMaxClientsPerUid(config_.maxClientsPerUid);
+    server_->setIdleTimeout(config_.idleTimeoutSec);
     config_.frameRate = next.frameRate;
     server_->setControlGroup(resolveGroup(config_.controlGroup));
     server_->setMaxClients(config_.maxClients);

@@ -19,6 +19,7 @@
 #include "daemon/display.hpp"
 #include "daemon/event_loop.hpp"
 #include "daemon/recorder.hpp"
+#include "daemon/worker.hpp"
 #include "drivers/frame_source.hpp"
 #include "drivers/sim_source.hpp"
 #include "vision/planar/tracker.hpp"
@@ -68,14 +69,21 @@ private:
     void setState(State s);
     void publishStatus();
 
-    // Commands.
-    nlohmann::json handle(const Request& request);
+    // Commands. A reply now, or nullopt: the work went to the worker and
+    // its completion replies (ControlServer::reply).
+    std::optional<nlohmann::json> handle(const Request& request, RequestContext& context);
     nlohmann::json status() const;
-    nlohmann::json setContent(const ContentSpec& spec);
-    nlohmann::json snapshot(const std::string& dir);
-    nlohmann::json record(const Request& request);
+    std::optional<nlohmann::json> setContent(const Request& request, RequestContext& context);
+    std::optional<nlohmann::json> snapshot(const Request& request, RequestContext& context);
+    std::optional<nlohmann::json> record(const Request& request, RequestContext& context);
+    std::optional<nlohmann::json> startRecording(const Request& request, RequestContext& context);
     void stopRecording(const std::string& why);
     std::string clientPath(const std::string& path) const;
+    // The file or directory a request names: the descriptor it passed, or
+    // (root and the daemon's user only) nullptr and the path in `*path`. An
+    // error reply when neither may be used.
+    std::optional<nlohmann::json> clientTarget(const Request& request, RequestContext& context, bool directory,
+                                               std::shared_ptr<drivers::UniqueFd>* fd, std::string* path) const;
 
     EventLoop& loop_;
     Config config_;
@@ -86,7 +94,8 @@ private:
     std::unique_ptr<Display> display_;
     std::optional<vision::ProCamPair> pair_;
     std::unique_ptr<vision::PlanarTracker> tracker_;
-    std::unique_ptr<Content> content_;
+    std::shared_ptr<Content> content_;
+    std::string contentName_;  // the client's name for passed content
     std::unique_ptr<Recorder> recorder_;
     std::unique_ptr<ControlServer> server_;
     std::ofstream traceFile_;
@@ -121,6 +130,17 @@ private:
     uint64_t secondStartUsec_ = 0;
     double frameRate_ = 0;
     double lastMs_ = 0;
+
+    // state.json writes, coalesced: one on the worker at a time, and one
+    // more after it when the state changed meanwhile.
+    bool stateWriting_ = false;
+    bool stateDirty_ = false;
+    uint64_t recordDropped_ = 0;  // frames the recordings so far could not keep
+
+    // Last, so it goes first: queued writes finish and completions (which
+    // use the members above) are discarded before anything else is torn
+    // down.
+    std::unique_ptr<Worker> worker_;
 };
 
 }  // namespace keystone::daemon

@@ -1,21 +1,37 @@
-// The control commands of the daemon (protocol.hpp) and its status.
+// The control commands of the daemon (protocol.hpp) and its status. What
+// touches a file (reading content, writing snapshots and recordings, the
+// state file) runs on the worker; the command's reply is sent from the
+// worker's completion, and a full worker queue is answered `busy`.
 #include <filesystem>
 
 #include "daemon/daemon.hpp"
+#include "daemon/dir_files.hpp"
 #include "daemon/trace.hpp"
+#include "drivers/files.hpp"
 #include "drivers/replay_source.hpp"
 
 namespace keystone::daemon {
 
 namespace {
 
-nlohmann::json contentJson(const Content& c, int width, int height) {
-    return {{"kind", toString(c.spec().kind)}, {"value", c.spec().value}, {"size", {width, height}}};
+// The largest content file a client may pass (a 12 MP PNG is some 20 MiB).
+constexpr size_t kMaxContentBytes = size_t{512} << 20;
+// Recorded frames queued on the worker before the next ones are dropped.
+constexpr size_t kRecordFramesInFlight = 3;
+
+nlohmann::json contentJson(const Content& c, const std::string& name, int width, int height) {
+    nlohmann::json j = {{"kind", toString(c.spec().kind)}, {"value", c.spec().value}, {"size", {width, height}}};
+    if (!name.empty()) j["name"] = name;
+    return j;
+}
+
+nlohmann::json busy() {
+    return errorReply(errc::kBusy, "the daemon's file worker is full; try again shortly");
 }
 
 }  // namespace
 
-nlohmann::json Daemon::handle(const Request& request) {
+std::optional<nlohmann::json> Daemon::handle(const Request& request, RequestContext& context) {
     switch (request.command) {
         case Command::Status:
             return status();
@@ -47,11 +63,11 @@ nlohmann::json Daemon::handle(const Request& request) {
             setState(State::Searching);
             return okReply({{"state", toString(state_)}});
         case Command::Content:
-            return setContent(request.content);
+            return setContent(request, context);
         case Command::Snapshot:
-            return snapshot(clientPath(request.dir));
+            return snapshot(request, context);
         case Command::Record:
-            return record(request);
+            return record(request, context);
         case Command::Subscribe:
             break;  // the server's own
     }
@@ -59,6 +75,9 @@ nlohmann::json Daemon::handle(const Request& request) {
 }
 
 nlohmann::json Daemon::status() const {
+    nlohmann::json recording = false;
+    if (recorder_)
+        recording = {{"dir", recorder_->dir()}, {"frames", recorder_->frames()}, {"frames_dropped", recorder_->dropped()}};
     nlohmann::json j = {
         {"state", toString(state_)},
         {"frame_rate", frameRate_},
@@ -68,11 +87,14 @@ nlohmann::json Daemon::status() const {
         {"paused", paused_},
         {"source", source_ ? source_->describe() : std::string("none")},
         {"display", display_->describe()},
-        {"content", contentJson(*content_, config_.contentWidth, config_.contentHeight)},
+        {"content", contentJson(*content_, contentName_, config_.contentWidth, config_.contentHeight)},
         {"calibrated", pair_.has_value()},
         {"clients", server_ ? server_->clientCount() : 0},
-        {"recording", recorder_ ? nlohmann::json{{"dir", recorder_->dir()}, {"frames", recorder_->frames()}}
-                                : nlohmann::json(false)},
+        {"recording", recording},
+        // Frames recordings could not keep (the worker was behind), over
+        // the daemon's life: dropped rather than delaying tracking.
+        {"record_frames_dropped", recordDropped_ + (recorder_ ? recorder_->dropped() : 0)},
+        {"worker_jobs", worker_ ? worker_->pending() : 0},
     };
     if (!sourceProblem_.empty()) j["source_error"] = sourceProblem_;
     if (sourceEnded_) j["source_ended"] = true;
@@ -89,43 +111,148 @@ nlohmann::json Daemon::status() const {
     return okReply(std::move(j));
 }
 
-nlohmann::json Daemon::setContent(const ContentSpec& spec) {
-    ContentSpec resolved = spec;
-    if (spec.kind != ContentKind::Pattern) resolved.value = clientPath(spec.value);
-    try {
-        // Opened first: a bad file leaves the current content on screen.
-        content_ = std::make_unique<Content>(resolved, config_.contentWidth, config_.contentHeight);
-    } catch (const std::exception& e) {
-        return errorReply(errc::kFailed, e.what());
+std::optional<nlohmann::json> Daemon::clientTarget(const Request& request, RequestContext& context, bool directory,
+                                                   std::shared_ptr<drivers::UniqueFd>* fd, std::string* path) const {
+    if (request.passedFd) {
+        const std::string problem =
+            directory ? checkPassedDirectory(context.fd.get(), context.peer) : checkPassedFile(context.fd.get());
+        if (!problem.empty()) return errorReply(errc::kPermissionDenied, problem);
+        *fd = std::make_shared<drivers::UniqueFd>(std::move(context.fd));
+        return std::nullopt;
     }
-    saveState();
-    return okReply({{"content", contentJson(*content_, config_.contentWidth, config_.contentHeight)}});
+    // A path alone would be opened with the daemon's rights, not the
+    // client's: only those whose rights they are may name one.
+    if (!context.peer.privileged())
+        return errorReply(errc::kPermissionDenied,
+                          "a path alone is taken from root and the daemon's own user only; pass the file or "
+                          "directory as a descriptor (\"fd\": true; keystonectl does)");
+    *path = clientPath(directory ? request.dir : request.content.value);
+    return std::nullopt;
 }
 
-nlohmann::json Daemon::snapshot(const std::string& dir) {
+std::optional<nlohmann::json> Daemon::setContent(const Request& request, RequestContext& context) {
+    const int width = config_.contentWidth, height = config_.contentHeight;
+    if (request.content.kind == ContentKind::Pattern) {
+        try {
+            content_ = std::make_shared<Content>(request.content, width, height);
+        } catch (const std::exception& e) {
+            return errorReply(errc::kFailed, e.what());
+        }
+        contentName_.clear();
+        saveState();
+        return okReply({{"content", contentJson(*content_, contentName_, width, height)}});
+    }
+    std::shared_ptr<drivers::UniqueFd> fd;
+    std::string path;
+    if (auto refusal = clientTarget(request, context, false, &fd, &path)) return refusal;
+    ContentSpec spec = request.content;
+    const std::string name = fd ? request.content.value : std::string();
+    // A passed file is copied into the state directory: the daemon shows
+    // it again after a restart without opening a path of the client's.
+    const std::string copy =
+        statePath(config_, request.content.kind == ContentKind::Image ? "content-image" : "content-video");
+    if (!fd) spec.value = path;
+    const uint64_t client = context.client;
+    auto job = [this, spec, fd, copy, name, width, height, client]() -> Worker::Completion {
+        std::shared_ptr<Content> made;
+        std::string error;
+        try {
+            ContentSpec opened = spec;
+            if (fd) {
+                // Staged beside the copy in use: a bad file replaces nothing.
+                const std::string staged = copy + ".new";
+                drivers::writeFileAtomic(staged, readAll(fd->get(), kMaxContentBytes, name));
+                opened.value = staged;
+                made = std::make_shared<Content>(opened, width, height);
+                // A video keeps reading the same file under its new name.
+                std::filesystem::rename(staged, copy);
+                made->moved(copy);
+            } else {
+                made = std::make_shared<Content>(opened, width, height);
+            }
+        } catch (const std::exception& e) {
+            error = name.empty() ? e.what() : "Failed to use " + name + ": " + e.what();
+            made.reset();
+        }
+        return [this, made, error, name, client, width, height] {
+            if (!made) {
+                server_->reply(client, errorReply(errc::kFailed, error));
+                return;
+            }
+            std::shared_ptr<Content> old = std::move(content_);
+            content_ = made;
+            contentName_ = name;
+            saveState();
+            server_->reply(client, okReply({{"content", contentJson(*content_, contentName_, width, height)}}));
+            // A video's decoder thread is joined off the loop.
+            if (old) worker_->post([old]() mutable -> Worker::Completion { old.reset(); return {}; }, true);
+        };
+    };
+    if (!worker_->post(std::move(job))) return busy();
+    return std::nullopt;
+}
+
+std::optional<nlohmann::json> Daemon::snapshot(const Request& request, RequestContext& context) {
     if (lastCamera_.empty()) return errorReply(errc::kFailed, "no camera frame yet");
-    const cv::Mat output = display_->snapshot();
-    try {
-        writeSnapshot(dir, lastCamera_, output);
-    } catch (const std::exception& e) {
-        return errorReply(errc::kFailed, e.what());
-    }
-    nlohmann::json files = {dir + "/camera.png"};
-    if (!output.empty()) files.push_back(dir + "/output.png");
-    return okReply({{"dir", dir}, {"files", files}, {"frame", framesProcessed_}});
+    std::shared_ptr<drivers::UniqueFd> fd;
+    std::string path;
+    if (auto refusal = clientTarget(request, context, true, &fd, &path)) return refusal;
+    const std::string label = fd ? request.dir : path;
+    // Copies: the worker encodes them while the loop goes on.
+    const cv::Mat camera = lastCamera_.clone();
+    const cv::Mat output = display_->snapshot().clone();
+    const uint64_t frame = framesProcessed_;
+    const uint64_t client = context.client;
+    auto job = [this, fd, path, label, camera, output, frame, client]() -> Worker::Completion {
+        std::string error;
+        try {
+            const drivers::UniqueFd opened = fd ? drivers::UniqueFd() : openDirectoryPath(path);
+            writeSnapshot(fd ? fd->get() : opened.get(), label, camera, output);
+        } catch (const std::exception& e) {
+            error = e.what();
+        }
+        return [this, error, label, hasOutput = !output.empty(), frame, client] {
+            if (!error.empty()) {
+                server_->reply(client, errorReply(errc::kFailed, error));
+                return;
+            }
+            nlohmann::json files = {label + "/camera.png"};
+            if (hasOutput) files.push_back(label + "/output.png");
+            server_->reply(client, okReply({{"dir", label}, {"files", files}, {"frame", frame}}));
+        };
+    };
+    if (!worker_->post(std::move(job))) return busy();
+    return std::nullopt;
 }
 
-nlohmann::json Daemon::record(const Request& request) {
-    if (!request.recordStart) {
-        if (!recorder_) return errorReply(errc::kFailed, "not recording");
-        const std::string dir = recorder_->dir();
-        const uint64_t frames = recorder_->stop();
-        recorder_.reset();
-        publishStatus();
-        return okReply({{"recording", false}, {"dir", dir}, {"frames", frames}});
-    }
+std::optional<nlohmann::json> Daemon::record(const Request& request, RequestContext& context) {
+    if (request.recordStart) return startRecording(request, context);
+    if (!recorder_) return errorReply(errc::kFailed, "not recording");
+    const std::string dir = recorder_->dir();
+    const uint64_t client = context.client;
+    // The reply waits for the worker's flush and syncfs, and says when a
+    // frame or the sync failed; the loop goes on meanwhile.
+    recorder_->stop([this, dir, client](uint64_t frames, const std::optional<std::string>& error) {
+        if (error) {
+            server_->reply(client, errorReply(errc::kFailed, "recording to " + dir + " (" + std::to_string(frames) +
+                                                                 " frames written): " + *error));
+            return;
+        }
+        server_->reply(client, okReply({{"recording", false}, {"dir", dir}, {"frames", frames}}));
+    });
+    recordDropped_ += recorder_->dropped();
+    recorder_.reset();
+    publishStatus();
+    return std::nullopt;
+}
+
+std::optional<nlohmann::json> Daemon::startRecording(const Request& request, RequestContext& context) {
     if (recorder_) return errorReply(errc::kFailed, "already recording to " + recorder_->dir());
     if (!pair_) return errorReply(errc::kFailed, "no calibration: a scene directory needs one");
+    std::shared_ptr<drivers::UniqueFd> fd;
+    std::string path;
+    if (auto refusal = clientTarget(request, context, true, &fd, &path)) return refusal;
+    const std::string label = fd ? request.dir : path;
     drivers::SceneInfo scene;
     scene.frameRate = config_.camera == CameraKind::Replay
                           ? dynamic_cast<drivers::ReplaySource&>(*source_).scene().frameRate
@@ -133,24 +260,58 @@ nlohmann::json Daemon::record(const Request& request) {
     scene.greenFramePx = config_.greenFramePx;
     scene.contentWidth = config_.contentWidth;
     scene.contentHeight = config_.contentHeight;
-    const std::string dir = clientPath(request.dir);
-    try {
-        recorder_ = std::make_unique<Recorder>(dir, *pair_, scene);
-    } catch (const std::exception& e) {
-        return errorReply(errc::kFailed, e.what());
-    }
-    publishStatus();
-    return okReply({{"recording", true}, {"dir", dir}});
+    const vision::ProCamPair pair = *pair_;
+    const uint64_t client = context.client;
+    auto job = [this, fd, path, label, scene, pair, client]() -> Worker::Completion {
+        std::shared_ptr<drivers::UniqueFd> dir = fd;
+        std::string error;
+        try {
+            if (!dir) {
+                std::error_code ec;
+                if (std::filesystem::exists(path, ec) && !std::filesystem::is_directory(path, ec))
+                    throw std::runtime_error("Failed to record to " + path + ": exists and is not a directory");
+                dir = std::make_shared<drivers::UniqueFd>(openDirectoryPath(path));
+            }
+            prepareSceneDirectory(dir->get(), label, pair, scene);
+        } catch (const std::exception& e) {
+            error = e.what();
+        }
+        return [this, dir, error, label, client] {
+            if (!error.empty()) {
+                server_->reply(client, errorReply(errc::kFailed, error));
+                return;
+            }
+            if (recorder_) {
+                server_->reply(client, errorReply(errc::kFailed, "already recording to " + recorder_->dir()));
+                return;
+            }
+            try {
+                recorder_ = std::make_unique<Recorder>(*worker_, dir, label, kRecordFramesInFlight,
+                                                       [this](const std::string& why) { stopRecording(why); });
+            } catch (const std::exception& e) {
+                server_->reply(client, errorReply(errc::kFailed, e.what()));
+                return;
+            }
+            publishStatus();
+            server_->reply(client, okReply({{"recording", true}, {"dir", label}}));
+        };
+    };
+    if (!worker_->post(std::move(job))) return busy();
+    return std::nullopt;
 }
 
 void Daemon::stopRecording(const std::string& why) {
+    if (!recorder_) return;
     const std::string dir = recorder_->dir();
-    const uint64_t frames = recorder_->stop();
+    recorder_->stop([this, dir, why](uint64_t frames, const std::optional<std::string>& error) {
+        std::fprintf(stderr, "keystoned: recording to %s stopped after %llu frames: %s%s\n", dir.c_str(),
+                     static_cast<unsigned long long>(frames), why.c_str(), error && *error != why ? ("; " + *error).c_str() : "");
+        if (server_)
+            server_->broadcast({{"event", "recording_stopped"}, {"dir", dir}, {"frames", frames}, {"reason", why}});
+    });
+    recordDropped_ += recorder_->dropped();
     recorder_.reset();
-    std::fprintf(stderr, "keystoned: recording to %s stopped after %llu frames: %s\n", dir.c_str(),
-                 static_cast<unsigned long long>(frames), why.c_str());
-    if (server_)
-        server_->broadcast({{"event", "recording_stopped"}, {"dir", dir}, {"frames", frames}, {"reason", why}});
+    publishStatus();
 }
 
 std::string Daemon::clientPath(const std::string& path) const {

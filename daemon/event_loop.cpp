@@ -81,6 +81,10 @@ void Source::setIoEvents(uint32_t events) {
     if (source_) sd_event_source_set_io_events(source_, events);
 }
 
+void Source::setPriority(int64_t priority) {
+    if (source_) sd_event_source_set_priority(source_, priority);
+}
+
 EventLoop::EventLoop() {
     const int r = sd_event_new(&event_);
     if (r < 0) fail("create the event loop", r);

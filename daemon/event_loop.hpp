@@ -36,6 +36,9 @@ public:
     void setTime(uint64_t usec);
     // I/O: the EPOLL* events to wait for.
     void setIoEvents(uint32_t events);
+    // Of the sources ready at once, the lowest number is dispatched first
+    // (sd-event's priorities; 0 is the default).
+    void setPriority(int64_t priority);
     void reset();
 
 private:

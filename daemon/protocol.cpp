@@ -66,6 +66,15 @@ std::optional<ProtocolError> onlyKeys(const json& j, const std::string& cmd,
     return std::nullopt;
 }
 
+// "fd": true or false; only the commands that name a file take it.
+std::optional<ProtocolError> passedFd(const json& j, bool* out) {
+    const auto it = j.find("fd");
+    if (it == j.end()) return std::nullopt;
+    if (!it->is_boolean()) return bad("'fd' must be true or false");
+    *out = it->get<bool>();
+    return std::nullopt;
+}
+
 std::optional<ProtocolError> nonEmptyString(const json& j, const char* key, std::string* out) {
     const auto it = j.find(key);
     if (it == j.end()) return bad(std::string("missing '") + key + "'");
@@ -134,7 +143,8 @@ ParseResult parseRequest(std::string_view line) {
             if (auto e = onlyKeys(j, cmd, {})) return *e;
             break;
         case Command::Content: {
-            if (auto e = onlyKeys(j, cmd, {"pattern", "image", "video"})) return *e;
+            if (auto e = onlyKeys(j, cmd, {"pattern", "image", "video", "fd"})) return *e;
+            if (auto e = passedFd(j, &request.passedFd)) return *e;
             int given = 0;
             for (const auto kind : {ContentKind::Pattern, ContentKind::Image, ContentKind::Video}) {
                 if (!j.contains(toString(kind))) continue;
@@ -143,21 +153,25 @@ ParseResult parseRequest(std::string_view line) {
                 if (auto e = nonEmptyString(j, toString(kind), &request.content.value)) return *e;
             }
             if (given != 1) return bad("'content' takes exactly one of 'pattern', 'image', 'video'");
+            if (request.passedFd && request.content.kind == ContentKind::Pattern)
+                return bad("'content' 'pattern' does not take 'fd'");
             break;
         }
         case Command::Snapshot:
-            if (auto e = onlyKeys(j, cmd, {"dir"})) return *e;
+            if (auto e = onlyKeys(j, cmd, {"dir", "fd"})) return *e;
+            if (auto e = passedFd(j, &request.passedFd)) return *e;
             if (auto e = nonEmptyString(j, "dir", &request.dir)) return *e;
             break;
         case Command::Record: {
-            if (auto e = onlyKeys(j, cmd, {"action", "dir"})) return *e;
+            if (auto e = onlyKeys(j, cmd, {"action", "dir", "fd"})) return *e;
+            if (auto e = passedFd(j, &request.passedFd)) return *e;
             std::string action;
             if (auto e = nonEmptyString(j, "action", &action)) return *e;
             if (action == "start") {
                 request.recordStart = true;
                 if (auto e = nonEmptyString(j, "dir", &request.dir)) return *e;
             } else if (action == "stop") {
-                if (j.contains("dir")) return bad("'record' 'stop' does not take 'dir'");
+                if (j.contains("dir") || j.contains("fd")) return bad("'record' 'stop' takes neither 'dir' nor 'fd'");
             } else {
                 return bad("'action' must be 'start' or 'stop'");
             }

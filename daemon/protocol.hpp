@@ -39,6 +39,10 @@ struct Request {
     ContentSpec content;     // Content
     std::string dir;         // Snapshot; Record when recordStart
     bool recordStart = false;  // Record: start (true) or stop (false)
+    // "fd": true - the file (Content) or directory (Snapshot, Record start)
+    // comes as a descriptor passed with the request (SCM_RIGHTS), opened by
+    // the client with its own rights; the path is then only its name.
+    bool passedFd = false;
 };
 
 // Error codes used on the wire.
@@ -47,7 +51,8 @@ inline constexpr const char* kBadRequest = "bad_request";          // not JSON, 
 inline constexpr const char* kUnknownCommand = "unknown_command";
 inline constexpr const char* kLineTooLong = "line_too_long";       // the connection is closed after it
 inline constexpr const char* kPermissionDenied = "permission_denied";
-inline constexpr const char* kBusy = "busy";                       // too many clients
+inline constexpr const char* kBusy = "busy";                       // too many clients, or the worker's queue is full
+inline constexpr const char* kTimeout = "timeout";                 // idle too long; the connection is closed after it
 inline constexpr const char* kFailed = "failed";                   // a valid command that could not be done
 }  // namespace errc
 

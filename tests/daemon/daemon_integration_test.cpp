@@ -144,9 +144,10 @@ TEST_F(DaemonTest, OversizedLineIsAnsweredAndClosed) {
 }
 
 TEST_F(DaemonTest, ManyClientsAndTheLimit) {
-    // sim.conf allows 16 clients.
+    // sim.conf allows 16 clients, and root (these tests) 2 more: the slots
+    // kept for root and the daemon's user.
     std::vector<std::unique_ptr<Client>> clients;
-    for (int i = 0; i < 16; ++i) clients.push_back(std::make_unique<Client>(daemon_->socket()));
+    for (int i = 0; i < 18; ++i) clients.push_back(std::make_unique<Client>(daemon_->socket()));
     for (auto& c : clients) EXPECT_EQ(c->request({{"cmd", "status"}})["ok"], true);
     Client extra(daemon_->socket());
     std::string line;
@@ -226,9 +227,15 @@ TEST_F(DaemonTest, Content) {
     r = c.request({{"cmd", "content"}, {"image", image}});
     EXPECT_EQ(r["ok"], true) << r.dump();
     EXPECT_EQ(c.request({{"cmd", "content"}, {"pattern", "checkerboard"}})["ok"], true);
-    // The choice is saved in the state directory.
-    std::ifstream state(daemon_->stateDir() + "/state.json");
-    EXPECT_NE(json::parse(state).dump().find("checkerboard"), std::string::npos);
+    // The choice is saved in the state directory (by the worker, shortly
+    // after the reply).
+    bool saved = false;
+    for (const double end = deadline(5); !saved && monotonicSeconds() < end; ::usleep(20000)) {
+        std::ifstream state(daemon_->stateDir() + "/state.json");
+        const json j = json::parse(state, nullptr, false);
+        saved = !j.is_discarded() && j.dump().find("checkerboard") != std::string::npos;
+    }
+    EXPECT_TRUE(saved);
 }
 
 TEST_F(DaemonTest, SubscribeStreamsStateChangesAndFigures) {

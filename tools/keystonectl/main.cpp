@@ -1,15 +1,24 @@
 // keystonectl: the control client of keystoned (CONVENTIONS.md, "Control
 // socket"). Human-readable output by default, the daemon's JSON with --json.
-// Exit status: 0 ok, 1 the daemon replied with an error, 2 usage, 3 cannot
-// connect (or the connection broke before a reply).
+// Exit status: 0 ok, 1 the daemon replied with an error (or a file named
+// cannot be opened), 2 usage, 3 cannot connect (or the connection broke
+// before a reply).
+//
+// Files and directories a command names are opened here, with the caller's
+// rights, and passed to the daemon as descriptors (SCM_RIGHTS): the daemon
+// reads or writes only what the caller could.
+#include <fcntl.h>
 #include <poll.h>
 #include <sys/socket.h>
 #include <sys/un.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <cstdio>
 #include <cstring>
+#include <ctime>
+#include <filesystem>
 #include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
@@ -23,7 +32,7 @@ constexpr const char* kDefaultSocket = "/run/keystoned/control.sock";
 
 void usage(FILE* out) {
     std::fprintf(out,
-                 "usage: keystonectl [--socket PATH] [--json] [--timeout SECONDS] COMMAND [ARGS]\n"
+                 "usage: keystonectl [--socket PATH] [--json] [--timeout SECONDS] [--retry SECONDS] COMMAND [ARGS]\n"
                  "commands:\n"
                  "  status                        state, frame rate, plane and pre-warp\n"
                  "  pause | resume                hold the current correction / track again\n"
@@ -33,7 +42,9 @@ void usage(FILE* out) {
                  "  snapshot DIR                  save camera.png and output.png into DIR\n"
                  "  record start DIR | record stop\n"
                  "  subscribe [--count N]         print state changes and per-second figures\n"
-                 "exit status: 0 ok, 1 error reply, 2 usage, 3 cannot connect\n");
+                 "files and directories are opened with your rights and passed to the daemon;\n"
+                 "a refused connection (daemon busy or restarting) is retried for --retry SECONDS (2)\n"
+                 "exit status: 0 ok, 1 error reply or unopenable file, 2 usage, 3 cannot connect\n");
 }
 
 class Connection {
@@ -41,7 +52,12 @@ public:
     ~Connection() {
         if (fd_ >= 0) ::close(fd_);
     }
+    // errno of a failed connect(), for the retry.
+    int connectError() const { return connectErrno_; }
     bool open(const std::string& path, std::string* error) {
+        if (fd_ >= 0) ::close(fd_);
+        fd_ = -1;
+        buffer_.clear();
         sockaddr_un addr{};
         addr.sun_family = AF_UNIX;
         if (path.size() >= sizeof addr.sun_path) {
@@ -51,13 +67,34 @@ public:
         std::memcpy(addr.sun_path, path.c_str(), path.size() + 1);
         fd_ = ::socket(AF_UNIX, SOCK_STREAM | SOCK_CLOEXEC, 0);
         if (fd_ < 0 || ::connect(fd_, reinterpret_cast<const sockaddr*>(&addr), sizeof addr) != 0) {
+            connectErrno_ = errno;
             *error = "Failed to connect to " + path + ": " + std::strerror(errno);
             return false;
         }
         return true;
     }
-    bool sendLine(const std::string& line) {
+    // The line, with `passFd` (when >= 0) attached to its first byte.
+    bool sendLine(const std::string& line, int passFd = -1) {
         size_t done = 0;
+        if (passFd >= 0) {
+            iovec iov{const_cast<char*>(line.data()), line.size()};
+            alignas(cmsghdr) char control[CMSG_SPACE(sizeof(int))] = {};
+            msghdr msg{};
+            msg.msg_iov = &iov;
+            msg.msg_iovlen = 1;
+            msg.msg_control = control;
+            msg.msg_controllen = sizeof control;
+            cmsghdr* cm = CMSG_FIRSTHDR(&msg);
+            cm->cmsg_level = SOL_SOCKET;
+            cm->cmsg_type = SCM_RIGHTS;
+            cm->cmsg_len = CMSG_LEN(sizeof(int));
+            std::memcpy(CMSG_DATA(cm), &passFd, sizeof passFd);
+            ssize_t n;
+            do n = ::sendmsg(fd_, &msg, MSG_NOSIGNAL);
+            while (n < 0 && errno == EINTR);
+            if (n <= 0) return false;
+            done = static_cast<size_t>(n);
+        }
         while (done < line.size()) {
             const ssize_t n = ::send(fd_, line.data() + done, line.size() - done, MSG_NOSIGNAL);
             if (n < 0 && errno == EINTR) continue;
@@ -90,8 +127,46 @@ public:
 
 private:
     int fd_ = -1;
+    int connectErrno_ = 0;
     std::string buffer_;
 };
+
+// Opens what a command names, with the caller's rights; exits 1 on failure.
+int openForDaemon(const std::string& path, bool directory) {
+    if (directory) {
+        std::error_code ec;
+        std::filesystem::create_directories(path, ec);
+        if (ec) {
+            std::fprintf(stderr, "keystonectl: Failed to create %s: %s\n", path.c_str(), ec.message().c_str());
+            std::exit(1);
+        }
+    }
+    const int fd = ::open(path.c_str(), (directory ? O_RDONLY | O_DIRECTORY : O_RDONLY) | O_CLOEXEC);
+    if (fd < 0) {
+        std::fprintf(stderr, "keystonectl: Failed to open %s: %s\n", path.c_str(), std::strerror(errno));
+        std::exit(1);
+    }
+    return fd;
+}
+
+// The name the daemon shows for a passed file: absolute, as the caller
+// sees it.
+std::string absoluteName(const std::string& path) {
+    std::error_code ec;
+    const auto p = std::filesystem::absolute(path, ec);
+    return ec ? path : p.lexically_normal().string();
+}
+
+void sleepMs(int ms) {
+    timespec ts{ms / 1000, (ms % 1000) * 1000000L};
+    while (::nanosleep(&ts, &ts) != 0 && errno == EINTR) {}
+}
+
+double nowSeconds() {
+    timespec ts{};
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return static_cast<double>(ts.tv_sec) + ts.tv_nsec * 1e-9;
+}
 
 std::string numbers(const json& a, int precision) {
     std::string s;
@@ -167,6 +242,7 @@ int main(int argc, char** argv) {
     std::string socket = kDefaultSocket;
     bool asJson = false;
     double timeout = 10;
+    double retry = 2;
     long count = -1;
     std::vector<std::string> args;
     for (int i = 1; i < argc; ++i) {
@@ -182,6 +258,7 @@ int main(int argc, char** argv) {
         else if (a == "--json") asJson = true;
         else if (a == "--timeout") timeout = std::atof(value());
         else if (a == "--count") count = std::atol(value());
+        else if (a == "--retry") retry = std::atof(value());
         else if (a == "--help" || a == "-h") {
             usage(stdout);
             return kOk;
@@ -199,6 +276,7 @@ int main(int argc, char** argv) {
     }
     const std::string& cmd = args[0];
     json request = {{"cmd", cmd}};
+    int passFd = -1;
     auto arity = [&](size_t n) {
         if (args.size() != n) {
             std::fprintf(stderr, "keystonectl: '%s' takes %zu argument(s)\n", cmd.c_str(), n - 1);
@@ -214,15 +292,25 @@ int main(int argc, char** argv) {
             std::fprintf(stderr, "keystonectl: content takes pattern NAME, image PATH or video PATH\n");
             return kUsage;
         }
-        request[args[1]] = args[2];
+        if (args[1] == "pattern") {
+            request[args[1]] = args[2];
+        } else {
+            passFd = openForDaemon(args[2], false);
+            request[args[1]] = absoluteName(args[2]);
+            request["fd"] = true;
+        }
     } else if (cmd == "snapshot") {
         arity(2);
-        request["dir"] = args[1];
+        passFd = openForDaemon(args[1], true);
+        request["dir"] = absoluteName(args[1]);
+        request["fd"] = true;
     } else if (cmd == "record") {
         if (args.size() >= 2 && args[1] == "start") {
             arity(3);
+            passFd = openForDaemon(args[2], true);
             request["action"] = "start";
-            request["dir"] = args[2];
+            request["dir"] = absoluteName(args[2]);
+            request["fd"] = true;
         } else if (args.size() == 2 && args[1] == "stop") {
             request["action"] = "stop";
         } else {
@@ -235,23 +323,49 @@ int main(int argc, char** argv) {
         return kUsage;
     }
 
-    Connection conn;
-    std::string error;
-    if (!conn.open(socket, &error)) {
-        std::fprintf(stderr, "keystonectl: %s\n", error.c_str());
-        return kNoConnection;
-    }
+    // A refused connection (the daemon restarting, its backlog full) or a
+    // `busy` reply (too many clients, its worker full: nothing was done) is
+    // tried again for a short while, backing off.
     const int timeoutMs = timeout > 0 ? static_cast<int>(timeout * 1000) : -1;
+    const double giveUp = nowSeconds() + std::max(0.0, retry);
+    int pauseMs = 25;
+    Connection conn;
     std::string line;
-    if (!conn.sendLine(request.dump() + "\n") || !conn.readLine(&line, timeoutMs)) {
-        std::fprintf(stderr, "keystonectl: no reply from %s\n", socket.c_str());
-        return kNoConnection;
+    json reply;
+    for (;;) {
+        std::string error;
+        if (!conn.open(socket, &error)) {
+            const int err = conn.connectError();
+            if ((err == ECONNREFUSED || err == EAGAIN || err == ENOENT) && nowSeconds() + pauseMs / 1000.0 < giveUp) {
+                sleepMs(pauseMs);
+                pauseMs = std::min(pauseMs * 2, 400);
+                continue;
+            }
+            std::fprintf(stderr, "keystonectl: %s\n", error.c_str());
+            return kNoConnection;
+        }
+        // A refusal may close the connection before the request is sent:
+        // its line is still there to read.
+        const bool sent = conn.sendLine(request.dump() + "\n", passFd);
+        if (!conn.readLine(&line, sent ? timeoutMs : 1000)) {
+            std::fprintf(stderr, "keystonectl: no reply from %s\n", socket.c_str());
+            return kNoConnection;
+        }
+        reply = json::parse(line, nullptr, false);
+        if (reply.is_discarded() || !reply.is_object()) {
+            std::fprintf(stderr, "keystonectl: the daemon sent something that is not a JSON object\n");
+            return kErrorReply;
+        }
+        const bool busy = !reply.value("ok", false) && reply.contains("error") && reply["error"].is_object() &&
+                          reply["error"].value("code", "") == "busy";
+        if (busy && nowSeconds() + pauseMs / 1000.0 < giveUp) {
+            sleepMs(pauseMs);
+            pauseMs = std::min(pauseMs * 2, 400);
+            continue;
+        }
+        break;
     }
-    const json reply = json::parse(line, nullptr, false);
-    if (reply.is_discarded() || !reply.is_object()) {
-        std::fprintf(stderr, "keystonectl: the daemon sent something that is not a JSON object\n");
-        return kErrorReply;
-    }
+    if (passFd >= 0) ::close(passFd);
     if (!reply.value("ok", false)) {
         if (asJson) std::printf("%s\n", reply.dump().c_str());
         const json err = reply.value("error", json::object());

@@ -1,0 +1,98 @@
+// The worker (daemon/worker.hpp) on a real sd-event loop, and the snapshot
+// writer it runs: bounded queue, completions back on the loop, queued jobs
+// finished at shutdown, a snapshot that fails half-way leaves the old set.
+#include "daemon/worker.hpp"
+
+#include <fcntl.h>
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <atomic>
+#include <chrono>
+#include <filesystem>
+#include <fstream>
+#include <opencv2/imgcodecs.hpp>
+#include <thread>
+
+#include "daemon/recorder.hpp"
+#include "daemon_test_util.hpp"
+
+namespace keystone::daemon {
+namespace {
+
+TEST(Worker, CompletionsRunOnTheLoopAndTheQueueIsBounded) {
+    EventLoop loop;
+    Worker worker(loop, 2);
+    std::atomic<bool> release{false};
+    const auto loopThread = std::this_thread::get_id();
+    int done = 0;
+    auto blocking = [&]() -> Worker::Completion {
+        while (!release) std::this_thread::sleep_for(std::chrono::milliseconds(1));
+        return [&] {
+            EXPECT_EQ(std::this_thread::get_id(), loopThread);
+            if (++done == 3) loop.exit(0);
+        };
+    };
+    EXPECT_TRUE(worker.post(blocking));
+    EXPECT_TRUE(worker.post(blocking));
+    // Two waiting or running: a third is refused, a reserved one is not.
+    EXPECT_FALSE(worker.post(blocking));
+    EXPECT_TRUE(worker.post(blocking, /*reserved=*/true));
+    EXPECT_EQ(worker.pending(), 3u);
+    Source timeout = loop.addTimer(loop.now() + 10000000, [&](uint64_t) { loop.exit(1); });
+    Source go = loop.addTimer(loop.now() + 20000, [&](uint64_t) { release = true; });
+    EXPECT_EQ(loop.run(), 0);
+    EXPECT_EQ(done, 3);
+    EXPECT_EQ(worker.pending(), 0u);
+}
+
+TEST(Worker, QueuedJobsFinishWhenItIsDestroyed) {
+    EventLoop loop;
+    std::atomic<int> ran{0};
+    {
+        Worker worker(loop, 8);
+        for (int i = 0; i < 5; ++i)
+            worker.post([&]() -> Worker::Completion {
+                std::this_thread::sleep_for(std::chrono::milliseconds(5));
+                ++ran;
+                return [] { FAIL() << "a completion ran after the worker was gone"; };
+            });
+    }
+    EXPECT_EQ(ran, 5);
+}
+
+TEST(Worker, AJobThatThrowsIsLoggedAndTheWorkerGoesOn) {
+    EventLoop loop;
+    Worker worker(loop, 4);
+    worker.post([]() -> Worker::Completion { throw std::runtime_error("boom"); });
+    worker.post([&]() -> Worker::Completion { return [&] { loop.exit(7); }; });
+    Source timeout = loop.addTimer(loop.now() + 10000000, [&](uint64_t) { loop.exit(1); });
+    EXPECT_EQ(loop.run(), 7);
+}
+
+TEST(Snapshot, AFailureHalfWayLeavesThePreviousSetWhole) {
+    testing::TempDir dir;
+    drivers::UniqueFd fd(::open(dir.path().c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC));
+    const cv::Mat camera1(24, 32, CV_8UC3, cv::Scalar(10, 20, 30));
+    const cv::Mat output1(36, 64, CV_8UC3, cv::Scalar(40, 50, 60));
+    writeSnapshot(fd.get(), dir.path(), camera1, output1);
+    ASSERT_EQ(cv::imread(dir.path() + "/camera.png").at<cv::Vec3b>(0, 0), cv::Vec3b(10, 20, 30));
+
+    // The second output cannot be encoded (PNG takes 1, 3 or 4 channels):
+    // the camera frame of the new set must not replace the old one.
+    const cv::Mat camera2(24, 32, CV_8UC3, cv::Scalar(99, 99, 99));
+    const cv::Mat output2(36, 64, CV_8UC2, cv::Scalar(1, 2));
+    EXPECT_THROW(writeSnapshot(fd.get(), dir.path(), camera2, output2), std::runtime_error);
+    EXPECT_EQ(cv::imread(dir.path() + "/camera.png").at<cv::Vec3b>(0, 0), cv::Vec3b(10, 20, 30));
+    EXPECT_EQ(cv::imread(dir.path() + "/output.png").at<cv::Vec3b>(0, 0), cv::Vec3b(40, 50, 60));
+    // Nothing else is left behind (no temporary directory).
+    int entries = 0;
+    for ([[maybe_unused]] const auto& e : std::filesystem::directory_iterator(dir.path())) ++entries;
+    EXPECT_EQ(entries, 2);
+
+    writeSnapshot(fd.get(), dir.path(), camera2, output1);
+    EXPECT_EQ(cv::imread(dir.path() + "/camera.png").at<cv::Vec3b>(0, 0), cv::Vec3b(99, 99, 99));
+}
+
+}  // namespace
+}  // namespace keystone::daemon
