@@ -30,11 +30,15 @@ constexpr size_t kMaxQueuedFds = 4;
 // How long the listening socket rests when descriptors have run out.
 constexpr uint64_t kAcceptBackoffUsec = 250000;
 
-// Dispatch order of sources ready at once: clients (their hang-ups
-// included) before new connections, leftover requests last.
+// One priority for all: a loop that is always busy (frames back to back on
+// a loaded board) would never dispatch a lower one. Among sources ready at
+// once sd-event takes the one that became ready first, so the pump, armed
+// again after each round, lets everything else that waits go first.
+// Hang-ups before new connections: a newcomer that would be refused makes
+// the server reap the clients that have hung up first (reapHungUp).
 constexpr int64_t kClientPriority = 0;
-constexpr int64_t kListenPriority = 10;
-constexpr int64_t kPumpPriority = 20;
+constexpr int64_t kListenPriority = 0;
+constexpr int64_t kPumpPriority = 0;
 
 [[noreturn]] void fail(const std::string& what, int err) {
     throw std::runtime_error("Failed to " + what + ": " + std::strerror(err));

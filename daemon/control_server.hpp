@@ -5,12 +5,11 @@
 // - a line longer than 64 KiB is answered and the connection closed; a
 //   client whose unread replies pile up past the output limit is dropped;
 // - at most a few requests of one client are handled per wake-up, the rest
-//   wait in its buffer (a low-priority deferred event picks them up once
-//   the loop has served everything else); while a request of a client is
+//   wait in its buffer (a deferred event picks them up after whatever else
+//   was ready); while a request of a client is
 //   being done off the loop (a deferred reply), its later lines wait, so
 //   replies keep their order and one client has one job in flight;
-// - hang-ups are dispatched before new connections, and hung-up clients
-//   are reaped before a newcomer is refused; clients are limited in all
+// - clients that have hung up are reaped before a newcomer is refused; clients are limited in all
 //   and per uid, with slots kept for root and the daemon's own user;
 // - a silent connection is closed after the idle timeout;
 // - when descriptors run out (EMFILE, ENFILE) the listening socket is

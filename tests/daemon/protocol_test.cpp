@@ -116,3 +116,29 @@ TEST(Protocol, MutatingCommands) {
 
 }  // namespace
 }  // namespace keystone::daemon
+
+namespace keystone::daemon {
+namespace {
+
+TEST(Protocol, PassedDescriptors) {
+    const ParseResult image = parseRequest(R"({"cmd":"content","image":"/home/u/a.png","fd":true})");
+    ASSERT_TRUE(std::holds_alternative<Request>(image));
+    EXPECT_TRUE(std::get<Request>(image).passedFd);
+    const ParseResult snap = parseRequest(R"({"cmd":"snapshot","dir":"/home/u/s","fd":true})");
+    ASSERT_TRUE(std::holds_alternative<Request>(snap));
+    EXPECT_TRUE(std::get<Request>(snap).passedFd);
+    const ParseResult rec = parseRequest(R"({"cmd":"record","action":"start","dir":"r","fd":true})");
+    ASSERT_TRUE(std::holds_alternative<Request>(rec));
+    EXPECT_TRUE(std::get<Request>(rec).passedFd);
+    const ParseResult plain = parseRequest(R"({"cmd":"snapshot","dir":"/tmp/s"})");
+    EXPECT_FALSE(std::get<Request>(plain).passedFd);
+    for (const char* bad : {R"({"cmd":"snapshot","dir":"s","fd":1})", R"({"cmd":"content","pattern":"grid","fd":true})",
+                            R"({"cmd":"status","fd":true})", R"({"cmd":"record","action":"stop","fd":true})"}) {
+        const ParseResult r = parseRequest(bad);
+        ASSERT_TRUE(std::holds_alternative<ProtocolError>(r)) << bad;
+        EXPECT_EQ(std::get<ProtocolError>(r).code, errc::kBadRequest) << bad;
+    }
+}
+
+}  // namespace
+}  // namespace keystone::daemon

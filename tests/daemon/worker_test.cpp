@@ -70,6 +70,43 @@ TEST(Worker, AJobThatThrowsIsLoggedAndTheWorkerGoesOn) {
     EXPECT_EQ(loop.run(), 7);
 }
 
+// The frame path hands frames over and never waits for the encoder: with
+// the worker held up, addFrame() returns at once and drops what does not
+// fit (counted), and stop() reports the frames kept after its sync.
+TEST(Recorder, FramesAreDroppedNotWaitedForAndStopReportsAfterTheSync) {
+    testing::TempDir dir;
+    EventLoop loop;
+    Worker worker(loop, 16);
+    auto fd = std::make_shared<drivers::UniqueFd>(::open(dir.path().c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC));
+    std::string error;
+    Recorder recorder(worker, fd, dir.path(), 3, [&](const std::string& why) { error = why; });
+    std::atomic<bool> release{false};
+    worker.post([&]() -> Worker::Completion {
+        while (!release) std::this_thread::sleep_for(std::chrono::milliseconds(1));
+        return {};
+    });
+    const cv::Mat frame(480, 640, CV_8UC3, cv::Scalar(1, 2, 3));
+    for (int i = 0; i < 10; ++i) recorder.addFrame(frame);
+    EXPECT_EQ(recorder.dropped(), 7u);
+    EXPECT_EQ(recorder.frames(), 0u);
+    uint64_t frames = 0;
+    std::optional<std::string> stopError = std::string("not called");
+    recorder.stop([&](uint64_t n, const std::optional<std::string>& e) {
+        frames = n;
+        stopError = e;
+        loop.exit(0);
+    });
+    release = true;
+    Source timeout = loop.addTimer(loop.now() + 20000000, [&](uint64_t) { loop.exit(1); });
+    EXPECT_EQ(loop.run(), 0);
+    EXPECT_EQ(frames, 3u);
+    EXPECT_FALSE(stopError.has_value()) << *stopError;
+    EXPECT_TRUE(error.empty()) << error;
+    for (const char* name : {"000000.png", "000001.png", "000002.png"})
+        EXPECT_FALSE(cv::imread(dir.path() + "/frames/" + name).empty()) << name;
+    EXPECT_FALSE(std::filesystem::exists(dir.path() + "/frames/000003.png"));
+}
+
 TEST(Snapshot, AFailureHalfWayLeavesThePreviousSetWhole) {
     testing::TempDir dir;
     drivers::UniqueFd fd(::open(dir.path().c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC));
