@@ -94,3 +94,25 @@ TEST(Config, StatePaths) {
 
 }  // namespace
 }  // namespace keystone::daemon
+
+namespace keystone::daemon {
+namespace {
+
+TEST(Config, ControlSocketLimits) {
+    const Config c = parseConfig("[daemon]\nmax_clients_per_uid = 3\nidle_timeout = 2.5\nworker_queue = 4\n", "t.conf");
+    EXPECT_EQ(c.maxClientsPerUid, 3);
+    EXPECT_DOUBLE_EQ(c.idleTimeoutSec, 2.5);
+    EXPECT_EQ(c.workerQueue, 4);
+    for (const char* bad : {"[daemon]\nidle_timeout = -1\n", "[daemon]\nidle_timeout = nan\n",
+                            "[daemon]\nworker_queue = 0\n", "[daemon]\nmax_clients_per_uid = 5000\n"}) {
+        try {
+            parseConfig(bad, "t.conf");
+            ADD_FAILURE() << "accepted: " << bad;
+        } catch (const ConfigError& e) {
+            EXPECT_NE(std::string(e.what()).find("t.conf:2: daemon."), std::string::npos) << e.what();
+        }
+    }
+}
+
+}  // namespace
+}  // namespace keystone::daemon
