@@ -128,6 +128,7 @@ const char* toString(CameraKind k) {
         case CameraKind::Sim: return "sim";
         case CameraKind::V4L2: return "v4l2";
         case CameraKind::Replay: return "replay";
+        case CameraKind::Libcamera: return "libcamera";
     }
     return "?";
 }
@@ -170,19 +171,38 @@ Config parseConfig(const std::string& text, const std::string& path) {
     r.read("camera", {
                          {"source", r.string(&source, oneOf<CameraKind>({{"sim", CameraKind::Sim},
                                                                           {"v4l2", CameraKind::V4L2},
-                                                                          {"replay", CameraKind::Replay}},
+                                                                          {"replay", CameraKind::Replay},
+                                                                          {"libcamera", CameraKind::Libcamera}},
                                                                          &c.camera))},
                          {"device", r.string(&c.device, nonEmpty)},
                          {"pixel_format", r.string(&c.pixelFormat, [](const std::string& v) {
-                              return v == "auto" || v == "yuyv" || v == "mjpeg"
+                              return v == "auto" || v == "yuyv" || v == "mjpeg" || v == "nv12" || v == "grey" ||
+                                             v == "yuv420"
                                          ? std::string()
-                                         : std::string("must be one of auto, yuyv, mjpeg");
+                                         : std::string("must be one of auto, yuyv, nv12, grey, mjpeg, yuv420");
                           })},
                          {"replay_dir", r.string(&c.replayDir, nonEmpty)},
                          {"width", r.integer(&c.cameraWidth, 16, 8192)},
                          {"height", r.integer(&c.cameraHeight, 16, 8192)},
                          {"frame_rate", r.number(&c.frameRate, 1, 240)},
                          {"calibration", r.string(&c.calibration, nonEmpty)},
+                         {"id", r.string(&c.cameraId, nonEmpty)},
+                         {"settle_s", r.number(&c.controls.settleSeconds, 0, 60)},
+                         {"projector_refresh_hz", r.number(&c.controls.projectorRefreshHz, 0, 480)},
+                         {"controls", [&](const toml::node& n, const std::string& key) {
+                              const toml::table* t = n.as_table();
+                              if (!t) r.fail(n, key, "must be a table of v4l2-ctl control names and integers");
+                              for (const auto& [name, value] : *t) {
+                                  const std::string k = key + "." + std::string(name.str());
+                                  if (drivers::controlKey(std::string(name.str())) != name.str())
+                                      r.fail(value, k, "not a control name as v4l2-ctl prints it (lower case, digits, _)");
+                                  int64_t v = 0;
+                                  if (value.is_boolean()) v = *value.value<bool>() ? 1 : 0;
+                                  else if (value.is_integer()) v = *value.value<int64_t>();
+                                  else r.fail(value, k, "must be an integer or true/false");
+                                  c.controls.byName.emplace_back(std::string(name.str()), v);
+                              }
+                          }},
                      });
     r.read("sim", {
                       {"scenario", r.string(&c.scenario, nonEmpty)},
@@ -247,6 +267,12 @@ Config parseConfig(const std::string& text, const std::string& path) {
                       });
 
     // Cross-key rules, reported at the key that has to change.
+    if ((c.pixelFormat == "yuv420" && c.camera != CameraKind::Libcamera) ||
+        ((c.pixelFormat == "grey" || c.pixelFormat == "mjpeg") && c.camera == CameraKind::Libcamera)) {
+        const toml::node* n = root.at_path("camera.pixel_format").node();
+        throw ConfigError(path, n ? lineOf(*n) : 0, "camera.pixel_format",
+                          "\"" + c.pixelFormat + "\" is not read from a " + toString(c.camera) + " camera");
+    }
     if (c.camera == CameraKind::Replay && c.replayDir.empty()) {
         const toml::node* n = root.at_path("camera.source").node();
         throw ConfigError(path, n ? lineOf(*n) : 0, "camera.replay_dir", "required when camera.source is \"replay\"");

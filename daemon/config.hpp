@@ -8,6 +8,7 @@
 #include <string>
 
 #include "daemon/protocol.hpp"
+#include "drivers/camera_controls.hpp"
 #include "drivers/sim_source.hpp"
 #include "vision/planar/tracker.hpp"
 
@@ -28,7 +29,7 @@ private:
     std::string key_;
 };
 
-enum class CameraKind { Sim, V4L2, Replay };
+enum class CameraKind { Sim, V4L2, Replay, Libcamera };
 enum class DisplayKind { Headless, SimProjector, Kms };
 const char* toString(CameraKind k);
 const char* toString(DisplayKind k);
@@ -46,12 +47,16 @@ struct Config {
     // [camera]
     CameraKind camera = CameraKind::Sim;
     std::string device = "/dev/video0";   // v4l2
-    std::string pixelFormat = "auto";     // v4l2: auto, yuyv or mjpeg
+    std::string pixelFormat = "auto";     // v4l2: auto, yuyv, nv12, grey, mjpeg; libcamera: auto, nv12, yuv420, yuyv
+    std::string cameraId;                 // libcamera: the camera's id; empty: the first
     std::string replayDir;                // replay
     int cameraWidth = 640;
     int cameraHeight = 480;
     double frameRate = 30;
     std::string calibration = "calibration.yml";  // relative to the state directory
+    // v4l2, libcamera: [camera.controls] by v4l2-ctl's names, settle_s,
+    // projector_refresh_hz (drivers/camera_controls.hpp).
+    drivers::CameraControls controls;
 
     // [sim]
     std::string scenario = "still";

@@ -15,6 +15,9 @@
 #include "drivers/files.hpp"
 #include "drivers/replay_source.hpp"
 #include "sim/rig.hpp"
+#ifdef KEYSTONE_HAVE_LIBCAMERA
+#include "drivers/libcamera_source.hpp"
+#endif
 #ifdef KEYSTONE_HAVE_V4L2
 #include "drivers/v4l2_source.hpp"
 #endif
@@ -131,6 +134,7 @@ void Daemon::openSource() {
                 o.height = config_.cameraHeight;
                 o.frameRate = config_.frameRate;
                 o.pixelFormat = config_.pixelFormat;
+                o.controls = config_.controls;
                 source_ = std::make_unique<drivers::V4l2Source>(o);
                 sourceProblem_.clear();
                 reopenDelayMs_ = 250;
@@ -143,6 +147,30 @@ void Daemon::openSource() {
             }
 #else
             throw std::runtime_error(config_.path + ": camera.source: \"v4l2\" is not built in (KEYSTONE_V4L2=OFF)");
+#endif
+            break;
+        case CameraKind::Libcamera:
+#ifdef KEYSTONE_HAVE_LIBCAMERA
+            try {
+                drivers::LibcameraOptions o;
+                o.id = config_.cameraId;
+                o.width = config_.cameraWidth;
+                o.height = config_.cameraHeight;
+                o.frameRate = config_.frameRate;
+                o.pixelFormat = config_.pixelFormat;
+                o.controls = config_.controls;
+                source_ = std::make_unique<drivers::LibcameraSource>(o);
+                sourceProblem_.clear();
+                reopenDelayMs_ = 250;
+            } catch (const std::exception& e) {
+                // As for V4L2: a camera that is not there yet is waited for.
+                if (sourceProblem_ != e.what()) logLine(std::string(e.what()) + "; retrying");
+                sourceProblem_ = e.what();
+                source_.reset();
+            }
+#else
+            throw std::runtime_error(config_.path +
+                                     ": camera.source: \"libcamera\" is not built in (KEYSTONE_LIBCAMERA=OFF)");
 #endif
             break;
     }
@@ -476,6 +504,20 @@ void Daemon::reload() {
         next.greenFramePx != config_.greenFramePx || next.filter != config_.filter ||
         next.stateDirectory != config_.stateDirectory || next.socketPath != config_.socketPath;
     if (restartNeeded) logLine("reload: camera, display, content size, tracker, state and socket settings take effect on restart");
+    if (next.controls.byName != config_.controls.byName || next.controls.settleSeconds != config_.controls.settleSeconds ||
+        next.controls.projectorRefreshHz != config_.controls.projectorRefreshHz || next.cameraId != config_.cameraId)
+        logLine("reload: camera.controls, settle_s, projector_refresh_hz and id take effect on restart");
+    // A device-paced camera's rate is the driver's: asked for again, and
+    // what it took is what runs (and what recordings are labelled with).
+    if (next.frameRate != config_.frameRate && source_ && source_->pollFd() >= 0) {
+        bool applied = false;
+#ifdef KEYSTONE_HAVE_V4L2
+        if (auto* v = dynamic_cast<drivers::V4l2Source*>(source_.get())) applied = v->setFrameRate(next.frameRate);
+#endif
+        if (applied) logLine("reload: camera.frame_rate " + std::to_string(source_->frameRate()) + " fps, as the driver set it");
+        else logLine("reload: camera.frame_rate takes effect on restart (the camera cannot change it while streaming)");
+        if (!applied) next.frameRate = config_.frameRate;
+    }
     if (next.content != config_.content) {
         try {
             content_ = std::make_unique<Content>(next.content, config_.contentWidth, config_.contentHeight);

@@ -74,6 +74,7 @@ nlohmann::json Daemon::status() const {
         {"recording", recorder_ ? nlohmann::json{{"dir", recorder_->dir()}, {"frames", recorder_->frames()}}
                                 : nlohmann::json(false)},
     };
+    if (source_ && !source_->report().is_null()) j["camera"] = source_->report();
     if (!sourceProblem_.empty()) j["source_error"] = sourceProblem_;
     if (sourceEnded_) j["source_ended"] = true;
     if (!calibrationProblem_.empty()) j["calibration_error"] = calibrationProblem_;
@@ -130,6 +131,8 @@ nlohmann::json Daemon::record(const Request& request) {
     scene.frameRate = config_.camera == CameraKind::Replay
                           ? dynamic_cast<drivers::ReplaySource&>(*source_).scene().frameRate
                           : config_.frameRate;
+    // The rate the camera runs at, when it says, not the one asked for.
+    if (source_ && source_->frameRate() > 0) scene.frameRate = source_->frameRate();
     scene.greenFramePx = config_.greenFramePx;
     scene.contentWidth = config_.contentWidth;
     scene.contentHeight = config_.contentHeight;

@@ -14,14 +14,7 @@
 #include "daemon/daemon.hpp"
 #include "daemon/event_loop.hpp"
 #include "daemon/replay.hpp"
-#ifdef KEYSTONE_HAVE_V4L2
-#include <fcntl.h>
-#include <linux/videodev2.h>
-#include <sys/ioctl.h>
-#include <unistd.h>
-
-#include "drivers/v4l2_source.hpp"
-#endif
+#include "drivers/camera_list.hpp"
 #ifdef KEYSTONE_HAVE_KMS
 #include "drivers/kms_device.hpp"
 #endif
@@ -39,7 +32,7 @@ void usage(FILE* out) {
                  "  --config FILE        run the daemon with this configuration (default %s)\n"
                  "  --socket PATH        control socket (overrides the configuration)\n"
                  "  --check-config FILE  validate a configuration file and exit\n"
-                 "  --list-cameras       list the V4L2 devices with their names and capture ability\n"
+                 "  --list-cameras       list the V4L2 and libcamera cameras: id, driver, formats, sizes\n"
                  "  --list-displays      list the DRM cards: connectors, modes, CRTCs, planes\n"
                  "  --replay DIR         play a scene directory through the pipeline, no display\n"
                  "  --trace FILE         write one JSON line per frame (replay default: stdout)\n"
@@ -123,27 +116,17 @@ int main(int argc, char** argv) {
         return 0;
     }
     if (listCameras) {
-#ifdef KEYSTONE_HAVE_V4L2
-        // The node, then what VIDIOC_QUERYCAP says of it: a UVC camera has
-        // a capture node and a metadata node; only the first can be used.
-        for (const auto& d : keystone::drivers::listVideoDevices()) {
-            const int fd = ::open(d.c_str(), O_RDWR | O_NONBLOCK | O_CLOEXEC);
-            v4l2_capability cap{};
-            if (fd < 0 || ::ioctl(fd, VIDIOC_QUERYCAP, &cap) != 0) {
-                std::printf("%s: %s\n", d.c_str(), std::strerror(errno));
-            } else {
-                const uint32_t caps = (cap.capabilities & V4L2_CAP_DEVICE_CAPS) ? cap.device_caps : cap.capabilities;
-                std::printf("%s: %s (%s)%s\n", d.c_str(), reinterpret_cast<const char*>(cap.card),
-                            reinterpret_cast<const char*>(cap.driver),
-                            (caps & V4L2_CAP_VIDEO_CAPTURE) ? ", capture" : "");
-            }
-            if (fd >= 0) ::close(fd);
-        }
+        // Both kinds, like `v4l2-ctl --list-devices` and `cam -l`: a V4L2
+        // node that cannot capture (a UVC metadata node, vivid's output) is
+        // listed and marked.
+        auto cameras = keystone::drivers::listV4l2Cameras();
+        std::string problem;
+        const auto more = keystone::drivers::listLibcameraCameras(&problem);
+        cameras.insert(cameras.end(), more.begin(), more.end());
+        std::fputs(keystone::drivers::formatCameraList(cameras).c_str(), stdout);
+        if (!problem.empty()) std::fprintf(stderr, "keystoned: libcamera: %s\n", problem.c_str());
+        if (cameras.empty()) std::fprintf(stderr, "keystoned: no cameras found\n");
         return 0;
-#else
-        std::fprintf(stderr, "keystoned: built without V4L2\n");
-        return 1;
-#endif
     }
     if (listDisplays) {
 #ifdef KEYSTONE_HAVE_KMS

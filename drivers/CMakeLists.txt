@@ -28,3 +28,14 @@ else()
   list(FILTER KEYSTONE_DRIVERS_SOURCES EXCLUDE REGEX "/kms_(device|display)\\.cpp$")
   set_property(TARGET keystone_drivers PROPERTY SOURCES ${KEYSTONE_DRIVERS_SOURCES})
 endif()
+
+# The libcamera source (Debian 12: libcamera 0.0.3; newer releases behind
+# version guards in libcamera_source.cpp).
+if(KEYSTONE_LIBCAMERA)
+  pkg_check_modules(KEYSTONE_LIBCAMERA_PC REQUIRED IMPORTED_TARGET libcamera)
+  target_link_libraries(keystone_drivers PUBLIC PkgConfig::KEYSTONE_LIBCAMERA_PC)
+  target_compile_definitions(keystone_drivers PUBLIC KEYSTONE_HAVE_LIBCAMERA=1)
+else()
+  list(FILTER KEYSTONE_DRIVERS_SOURCES EXCLUDE REGEX "/libcamera_source\\.cpp$")
+  set_property(TARGET keystone_drivers PROPERTY SOURCES ${KEYSTONE_DRIVERS_SOURCES})
+endif()

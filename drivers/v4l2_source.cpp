@@ -6,13 +6,16 @@
 #include <sys/mman.h>
 
 #include <algorithm>
+#include <atomic>
 #include <cerrno>
 #include <cmath>
 #include <cstring>
+#include <ctime>
 #include <filesystem>
 #include <optional>
-#include <opencv2/imgcodecs.hpp>
-#include <opencv2/imgproc.hpp>
+
+#include "drivers/v4l2_controls.hpp"
+#include "drivers/v4l2_frames.hpp"
 
 namespace keystone::drivers {
 
@@ -32,6 +35,15 @@ std::string fourccName(uint32_t f) {
     return s;
 }
 
+double monotonicNow() {
+    timespec ts{};
+    ::clock_gettime(CLOCK_MONOTONIC, &ts);
+    return static_cast<double>(ts.tv_sec) + static_cast<double>(ts.tv_nsec) * 1e-9;
+}
+
+// Openings of any V4L2 device in this process: each source gets the next.
+std::atomic<uint64_t> gOpenings{0};
+
 }  // namespace
 
 struct V4l2Source::Mapping {
@@ -48,7 +60,7 @@ void V4l2Source::fail(const char* what, int err) const {
     throw std::runtime_error(message);
 }
 
-V4l2Source::V4l2Source(const V4l2Options& options) : device_(options.device) {
+V4l2Source::V4l2Source(const V4l2Options& options) : device_(options.device), generation_(++gOpenings) {
     // Non-blocking: DQBUF answers EAGAIN instead of stalling the loop.
     fd_.reset(::open(device_.c_str(), O_RDWR | O_NONBLOCK | O_CLOEXEC));
     if (!fd_) fail("open", errno);
@@ -58,15 +70,13 @@ V4l2Source::V4l2Source(const V4l2Options& options) : device_(options.device) {
     if (!(caps & V4L2_CAP_VIDEO_CAPTURE)) throw std::runtime_error(device_ + ": not a video capture device");
     if (!(caps & V4L2_CAP_STREAMING)) throw std::runtime_error(device_ + ": does not support streaming I/O");
     negotiate(options);
+    settings_ = std::make_unique<V4l2CameraSettings>(fd_.get(), device_, options.controls);
+    settings_->apply(frameRate_ > 0 ? 1.0 / frameRate_ : 0);
     startStreaming(std::max(2, options.buffers));
 }
 
 void V4l2Source::negotiate(const V4l2Options& options) {
-    std::vector<uint32_t> wanted;
-    if (options.pixelFormat == "yuyv") wanted = {V4L2_PIX_FMT_YUYV};
-    else if (options.pixelFormat == "mjpeg") wanted = {V4L2_PIX_FMT_MJPEG};
-    // YUYV first: converting it costs far less CPU than decoding JPEG.
-    else wanted = {V4L2_PIX_FMT_YUYV, V4L2_PIX_FMT_MJPEG};
+    const std::vector<uint32_t> wanted = v4l2Formats(options.pixelFormat);
     for (const uint32_t f : wanted) {
         v4l2_format fmt{};
         fmt.type = V4L2_BUF_TYPE_VIDEO_CAPTURE;
@@ -80,21 +90,48 @@ void V4l2Source::negotiate(const V4l2Options& options) {
         fourcc_ = f;
         width_ = static_cast<int>(fmt.fmt.pix.width);
         height_ = static_cast<int>(fmt.fmt.pix.height);
-        bytesPerLine_ = static_cast<int>(fmt.fmt.pix.bytesperline);
-        if (bytesPerLine_ < width_ * 2) bytesPerLine_ = width_ * 2;
+        bytesPerLine_ = std::max(static_cast<int>(fmt.fmt.pix.bytesperline), minBytesPerLine(f, width_));
         break;
     }
     if (fourcc_ == 0)
-        throw std::runtime_error(device_ + ": offers neither YUYV nor MJPEG (pixel_format " + options.pixelFormat + ")");
+        throw std::runtime_error(device_ + ": offers none of YUYV, NV12, GREY, MJPEG (pixel_format " +
+                                 options.pixelFormat + ")");
+    requestRate(options.frameRate, false);
+}
 
-    // The frame rate is a wish: drivers without S_PARM keep their own.
+bool V4l2Source::requestRate(double rate, bool streaming) {
+    // The rate is a wish: the driver picks the nearest it has, and one
+    // without S_PARM keeps its own. What it set is read back, because that
+    // is the rate frames arrive at and recordings are labelled with.
     v4l2_streamparm parm{};
     parm.type = V4L2_BUF_TYPE_VIDEO_CAPTURE;
-    if (options.frameRate > 0) {
+    bool taken = false;
+    if (rate > 0 && xioctl(fd_.get(), VIDIOC_G_PARM, &parm) == 0 &&
+        (parm.parm.capture.capability & V4L2_CAP_TIMEPERFRAME)) {
         parm.parm.capture.timeperframe.numerator = 1000;
-        parm.parm.capture.timeperframe.denominator = static_cast<uint32_t>(std::lround(options.frameRate * 1000));
-        xioctl(fd_.get(), VIDIOC_S_PARM, &parm);
+        parm.parm.capture.timeperframe.denominator = static_cast<uint32_t>(std::lround(rate * 1000));
+        taken = xioctl(fd_.get(), VIDIOC_S_PARM, &parm) == 0;
+        if (!taken && !(streaming && errno == EBUSY) && errno != ENOTTY && errno != EINVAL)
+            fail("set the frame rate of", errno);
     }
+    v4l2_streamparm now{};
+    now.type = V4L2_BUF_TYPE_VIDEO_CAPTURE;
+    if (xioctl(fd_.get(), VIDIOC_G_PARM, &now) == 0 && now.parm.capture.timeperframe.numerator > 0)
+        frameRate_ = static_cast<double>(now.parm.capture.timeperframe.denominator) /
+                     static_cast<double>(now.parm.capture.timeperframe.numerator);
+    return taken;
+}
+
+bool V4l2Source::setFrameRate(double rate) { return requestRate(rate, streaming_); }
+
+nlohmann::json V4l2Source::report() const {
+    nlohmann::json j = settings_ ? settings_->report() : nlohmann::json::object();
+    j["format"] = v4l2FormatName(fourcc_);
+    j["frame_rate"] = frameRate_;
+    j["timestamps"] = driverTimestamps_ ? "driver" : "receipt";
+    j["skipped_buffers"] = skipped_;
+    j["generation"] = generation_;
+    return j;
 }
 
 void V4l2Source::startStreaming(int count) {
@@ -153,25 +190,26 @@ bool V4l2Source::next(Frame* frame) {
         newest = buf;
     }
     if (!newest) return true;
+    const double received = monotonicNow();
     const Mapping& m = *buffers_.at(newest->index);
-    const bool corrupt = (newest->flags & V4L2_BUF_FLAG_ERROR) != 0;
-    if (!corrupt) {
-        if (fourcc_ == V4L2_PIX_FMT_YUYV) {
-            const size_t need = static_cast<size_t>(bytesPerLine_) * static_cast<size_t>(height_);
-            if (newest->bytesused >= need || newest->bytesused == 0) {
-                const cv::Mat yuyv(height_, width_, CV_8UC2, m.data, static_cast<size_t>(bytesPerLine_));
-                cv::cvtColor(yuyv, frame->image, cv::COLOR_YUV2BGR_YUYV);
-            }
-        } else {
-            const cv::Mat jpeg(1, static_cast<int>(newest->bytesused), CV_8U, m.data);
-            frame->image = cv::imdecode(jpeg, cv::IMREAD_COLOR);
-        }
-    }
-    // The conversion copied the pixels out: the buffer can go back now.
+    BufferResult result = BufferResult::Short;
+    if (!(newest->flags & V4L2_BUF_FLAG_ERROR))
+        result = convertBuffer(fourcc_, static_cast<const uint8_t*>(m.data), newest->bytesused, m.length, width_,
+                               height_, bytesPerLine_, &frame->image);
+    // Whatever became of it, the conversion copied the pixels out (or
+    // there were none): the buffer goes back before anything can fail.
     if (xioctl(fd_.get(), VIDIOC_QBUF, &*newest) < 0) fail("queue a buffer on", errno);
-    if (frame->image.empty()) return true;  // a torn or undecodable frame: skip it
+    if (result != BufferResult::Converted) {
+        // An empty, torn or undecodable buffer: skipped, counted, and the
+        // stream goes on.
+        ++skipped_;
+        frame->image.release();
+        return true;
+    }
     frame->sequence = sequence_++;
-    frame->timestamp = static_cast<double>(newest->timestamp.tv_sec) + newest->timestamp.tv_usec * 1e-6;
+    frame->timestamp = v4l2BufferSeconds(newest->flags, newest->timestamp.tv_sec, newest->timestamp.tv_usec,
+                                         received, &driverTimestamps_);
+    if (settings_) settings_->onFrame(frame->timestamp, frameRate_ > 0 ? 1.0 / frameRate_ : 0);
     return true;
 }
 

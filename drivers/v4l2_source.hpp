@@ -1,7 +1,8 @@
 // A V4L2 capture device as a FrameSource: mmap streaming (REQBUFS, QBUF,
-// DQBUF, STREAMON), YUYV or MJPEG converted to BGR with OpenCV. The device
-// fd is non-blocking and pollable; the daemon reads a frame when it becomes
-// readable.
+// DQBUF, STREAMON), YUYV, NV12, GREY or MJPEG converted to BGR with OpenCV,
+// frames stamped with the driver's capture time, camera controls from the
+// configuration. The device fd is non-blocking and pollable; the daemon
+// reads a frame when it becomes readable.
 #pragma once
 
 #include <memory>
@@ -9,6 +10,7 @@
 #include <string>
 #include <vector>
 
+#include "drivers/camera_controls.hpp"
 #include "drivers/frame_source.hpp"
 #include "drivers/unique_fd.hpp"
 
@@ -19,16 +21,13 @@ struct V4l2Options {
     int width = 640;
     int height = 480;
     double frameRate = 30;
-    std::string pixelFormat = "auto";  // auto (YUYV, else MJPEG), yuyv, mjpeg
+    // auto (YUYV, NV12, GREY, else MJPEG), yuyv, nv12, grey, mjpeg
+    std::string pixelFormat = "auto";
     int buffers = 4;
+    CameraControls controls;
 };
 
-// The device went away (unplugged: ENODEV, or a hang-up on its fd). The
-// daemon drops the source and opens it again later.
-class DeviceLost : public std::runtime_error {
-public:
-    using std::runtime_error::runtime_error;
-};
+class V4l2CameraSettings;
 
 class V4l2Source final : public FrameSource {
 public:
@@ -50,10 +49,24 @@ public:
     int height() const { return height_; }
     // Frames the driver had filled that were dropped for a newer one.
     uint64_t dropped() const { return dropped_; }
+    // Buffers the driver filled that gave no frame (empty, torn or an
+    // undecodable JPEG); each was given back to the driver and skipped.
+    uint64_t skipped() const { return skipped_; }
+
+    // The rate the driver runs at, read back with VIDIOC_G_PARM after
+    // asking for one (0 when the driver does not say).
+    double frameRate() const override { return frameRate_; }
+    // Asks for a new rate while streaming. True when the driver took it
+    // (frameRate() is then what it set); false when it cannot change
+    // while streaming (EBUSY) or has no rate to set: a restart applies it.
+    bool setFrameRate(double rate);
+    uint64_t generation() const override { return generation_; }
+    nlohmann::json report() const override;
 
 private:
     struct Mapping;
     void negotiate(const V4l2Options& options);
+    bool requestRate(double rate, bool streaming);
     void startStreaming(int count);
     [[noreturn]] void fail(const char* what, int err) const;
 
@@ -67,6 +80,11 @@ private:
     bool streaming_ = false;
     uint64_t sequence_ = 0;
     uint64_t dropped_ = 0;
+    uint64_t skipped_ = 0;
+    uint64_t generation_ = 0;
+    double frameRate_ = 0;
+    bool driverTimestamps_ = false;
+    std::unique_ptr<V4l2CameraSettings> settings_;
 };
 
 // The /dev/video* nodes present, sorted; empty when there are none.

@@ -51,7 +51,7 @@ TEST(Config, Values) {
 }
 
 TEST(Config, ErrorsNameFileLineAndKey) {
-    EXPECT_EQ(errorOf("[camera]\nsource = \"usb\"\n"), "test.conf:2: camera.source: must be one of sim, v4l2, replay");
+    EXPECT_EQ(errorOf("[camera]\nsource = \"usb\"\n"), "test.conf:2: camera.source: must be one of sim, v4l2, replay, libcamera");
     EXPECT_EQ(errorOf("\n\n[daemon]\nmax_clients = \"many\"\n"), "test.conf:4: daemon.max_clients: must be an integer");
     EXPECT_EQ(errorOf("[daemon]\nmax_clients = 0\n"), "test.conf:2: daemon.max_clients: must be between 1 and 1024");
     EXPECT_EQ(errorOf("[camera]\nwidht = 5\n"), "test.conf:2: camera.widht: unknown key");
