@@ -514,7 +514,10 @@ void Daemon::reload() {
 #ifdef KEYSTONE_HAVE_V4L2
         if (auto* v = dynamic_cast<drivers::V4l2Source*>(source_.get())) applied = v->setFrameRate(next.frameRate);
 #endif
-        if (applied) logLine("reload: camera.frame_rate " + std::to_string(source_->frameRate()) + " fps, as the driver set it");
+        char said[96];
+        std::snprintf(said, sizeof said, "reload: camera.frame_rate %g asked, the driver runs at %.2f", next.frameRate,
+                      source_->frameRate());
+        if (applied) logLine(said);
         else logLine("reload: camera.frame_rate takes effect on restart (the camera cannot change it while streaming)");
         if (!applied) next.frameRate = config_.frameRate;
     }

@@ -1,6 +1,8 @@
 #include "drivers/libcamera_source.hpp"
 
+#include <sys/epoll.h>
 #include <sys/eventfd.h>
+#include <sys/timerfd.h>
 #include <sys/mman.h>
 #include <unistd.h>
 
@@ -9,6 +11,7 @@
 #include <cerrno>
 #include <cmath>
 #include <cstring>
+#include <ctime>
 #include <deque>
 #include <libcamera/libcamera.h>
 #include <map>
@@ -33,6 +36,16 @@ namespace lc = libcamera;
 namespace {
 
 std::atomic<uint64_t> gOpenings{0};
+
+// No completed request for this long: the camera is taken for gone (the
+// first frame of a pipeline that starts slowly included).
+constexpr double kStallSeconds = 5.0;
+
+double monotonicSeconds() {
+    timespec ts{};
+    ::clock_gettime(CLOCK_MONOTONIC, &ts);
+    return static_cast<double>(ts.tv_sec) + static_cast<double>(ts.tv_nsec) * 1e-9;
+}
 
 std::vector<lc::PixelFormat> wantedFormats(const std::string& name) {
     if (name == "nv12") return {lc::formats::NV12};
@@ -73,7 +86,10 @@ struct LibcameraSource::State {
     std::unique_ptr<lc::FrameBufferAllocator> allocator;
     std::vector<std::unique_ptr<lc::Request>> requests;
     std::map<const lc::FrameBuffer*, std::unique_ptr<MappedBuffer>> mapped;
-    UniqueFd wake;  // eventfd: written on libcamera's thread, read on the loop
+    UniqueFd wake;   // eventfd: written on libcamera's thread, read on the loop
+    UniqueFd tick;   // timerfd, once a second: a camera that stops delivering
+    UniqueFd poll;   // epoll over both: the one fd the loop watches
+    double lastDelivery = 0;  // CLOCK_MONOTONIC seconds of the last completed request
 
     // Shared with libcamera's thread.
     std::mutex mutex;
@@ -269,6 +285,22 @@ LibcameraSource::LibcameraSource(const LibcameraOptions& options) : s_(std::make
     s.requestedRate = options.frameRate;
     s.wake.reset(::eventfd(0, EFD_NONBLOCK | EFD_CLOEXEC));
     if (!s.wake) throw std::runtime_error(std::string("Failed to create an eventfd: ") + std::strerror(errno));
+    // libcamera reports a removed camera through udev; a camera whose
+    // stream stops without that word (a wedged driver, an unplug udev did
+    // not see) is noticed by the clock: no request for kStallSeconds.
+    s.tick.reset(::timerfd_create(CLOCK_MONOTONIC, TFD_NONBLOCK | TFD_CLOEXEC));
+    s.poll.reset(::epoll_create1(EPOLL_CLOEXEC));
+    if (!s.tick || !s.poll) throw std::runtime_error(std::string("Failed to create a timer: ") + std::strerror(errno));
+    const itimerspec second{{1, 0}, {1, 0}};
+    ::timerfd_settime(s.tick.get(), 0, &second, nullptr);
+    for (const int fd : {s.wake.get(), s.tick.get()}) {
+        epoll_event ev{};
+        ev.events = EPOLLIN;
+        ev.data.fd = fd;
+        if (::epoll_ctl(s.poll.get(), EPOLL_CTL_ADD, fd, &ev) < 0)
+            throw std::runtime_error(std::string("Failed to watch the camera's fds: ") + std::strerror(errno));
+    }
+    s.lastDelivery = monotonicSeconds();
     s.manager = std::make_unique<lc::CameraManager>();
     if (const int r = s.manager->start(); r < 0)
         throw std::runtime_error(std::string("Failed to start libcamera's camera manager: ") + std::strerror(-r));
@@ -363,7 +395,7 @@ std::string LibcameraSource::describe() const {
            (s_->config ? s_->config->at(0).pixelFormat.toString() : std::string("?"));
 }
 
-int LibcameraSource::pollFd() const { return s_->wake.get(); }
+int LibcameraSource::pollFd() const { return s_->poll.get(); }
 uint64_t LibcameraSource::generation() const { return s_->generation; }
 double LibcameraSource::frameRate() const { return s_->frameRate; }
 int LibcameraSource::width() const { return s_->width; }
@@ -388,13 +420,19 @@ bool LibcameraSource::next(Frame* frame) {
     State& s = *s_;
     frame->image.release();
     uint64_t count = 0;
-    [[maybe_unused]] const ssize_t n = ::read(s.wake.get(), &count, sizeof count);
+    [[maybe_unused]] ssize_t n = ::read(s.wake.get(), &count, sizeof count);
+    n = ::read(s.tick.get(), &count, sizeof count);
     if (s.removed) throw DeviceLost("libcamera: camera " + s.id + " was removed");
     std::deque<lc::Request*> done;
     {
         std::lock_guard<std::mutex> lock(s.mutex);
         done.swap(s.completed);
     }
+    const double now = monotonicSeconds();
+    if (!done.empty()) s.lastDelivery = now;
+    else if (now - s.lastDelivery > kStallSeconds)
+        throw DeviceLost("libcamera: camera " + s.id + " delivered nothing for " +
+                         std::to_string(static_cast<int>(kStallSeconds)) + " s");
     lc::Request* newest = nullptr;
     for (lc::Request* r : done) {
         if (r->status() == lc::Request::RequestCancelled) continue;

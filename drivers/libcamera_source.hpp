@@ -9,7 +9,9 @@
 // AnalogueGain, AwbEnable, ColourGains), the exposure a whole number of
 // projector periods; the frame duration is fixed at the configured rate
 // (FrameDurationLimits). A camera that libcamera reports removed ends the
-// source with DeviceLost, as an unplugged V4L2 device does.
+// source with DeviceLost, as an unplugged V4L2 device does; so does one
+// that delivers nothing for 5 s (an unplug that udev did not report).
+// pollFd() is an epoll fd over the eventfd and a one-second timer.
 #pragma once
 
 #include <cstdint>

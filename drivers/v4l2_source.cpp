@@ -196,6 +196,9 @@ bool V4l2Source::next(Frame* frame) {
     if (!(newest->flags & V4L2_BUF_FLAG_ERROR))
         result = convertBuffer(fourcc_, static_cast<const uint8_t*>(m.data), newest->bytesused, m.length, width_,
                                height_, bytesPerLine_, &frame->image);
+    // The capture time, read before QBUF rewrites the struct.
+    const double stamp = v4l2BufferSeconds(newest->flags, newest->timestamp.tv_sec, newest->timestamp.tv_usec,
+                                           received, &driverTimestamps_);
     // Whatever became of it, the conversion copied the pixels out (or
     // there were none): the buffer goes back before anything can fail.
     if (xioctl(fd_.get(), VIDIOC_QBUF, &*newest) < 0) fail("queue a buffer on", errno);
@@ -207,8 +210,7 @@ bool V4l2Source::next(Frame* frame) {
         return true;
     }
     frame->sequence = sequence_++;
-    frame->timestamp = v4l2BufferSeconds(newest->flags, newest->timestamp.tv_sec, newest->timestamp.tv_usec,
-                                         received, &driverTimestamps_);
+    frame->timestamp = stamp;
     if (settings_) settings_->onFrame(frame->timestamp, frameRate_ > 0 ? 1.0 / frameRate_ : 0);
     return true;
 }

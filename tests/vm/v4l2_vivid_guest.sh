@@ -63,7 +63,8 @@ fi
 step "keystoned on $cap"
 mkdir -p /var/lib/keystoned
 cp "$dir/calibration.yml" /var/lib/keystoned/calibration.yml
-STATE_DIRECTORY=/var/lib/keystoned "$bin/keystoned" --config "$src/tests/vm/vivid.conf" \
+cp "$src/tests/vm/vivid.conf" "$dir/vivid.conf"
+STATE_DIRECTORY=/var/lib/keystoned "$bin/keystoned" --config "$dir/vivid.conf" \
     --socket /run/keystoned.sock 2>"$dir/keystoned.log" &
 daemon=$!
 # Start-up alone takes some 20 s on an emulated CPU (libraries over 9p, the
@@ -81,6 +82,34 @@ ctl status
 ctl status | grep -q "^source: *v4l2 /dev/video0 640x480 YUYV$" ||
     fail "status does not name the vivid camera: $(ctl status)"
 ctl status | grep -q "^calibrated: *yes" || fail "keystoned did not load calibration.yml"
+
+# The rate is the driver's: vivid's HDMI input runs at its DV timings'
+# 59.94 Hz whatever the configuration asks (30), and says so when asked
+# back (G_PARM); frames carry the driver's monotonic timestamps.
+camera() { ctl --json status | python3 -c "import json,sys; print(json.load(sys.stdin)['camera']$1)"; }
+rate=$(camera "['frame_rate']") || fail "status has no camera.frame_rate: $(ctl --json status)"
+python3 -c "import sys; sys.exit(0 if abs($rate - 59.94) < 0.01 else 1)" || fail "camera.frame_rate is $rate, not vivid's 59.94"
+[ "$(camera "['timestamps']")" = driver ] || fail "frames are not stamped by the driver: $(ctl --json status)"
+[ "$(camera "['format']")" = yuyv ] || fail "camera.format is not yuyv"
+# A recording is labelled with the rate the camera runs at.
+ctl record start "$dir/rec" >/dev/null || fail "record start"
+sleep 1
+ctl record stop >/dev/null || fail "record stop"
+grep -q "^frame_rate: 5.994" "$dir/rec/scene.yml" || fail "the recording is not labelled 59.94 fps: $(cat "$dir/rec/scene.yml")"
+# SIGHUP with another rate: asked of the driver again (vivid's HDMI input
+# takes the request and stays at its timings' rate) or named
+# restart-needed; either way status reports what the driver runs at.
+sed -i 's/^frame_rate = 30$/frame_rate = 25/' "$dir/vivid.conf"
+kill -HUP $daemon
+deadline=$(($(date +%s) + 20))
+until grep -q "camera.frame_rate" "$dir/keystoned.log"; do
+    [ "$(date +%s)" -lt $deadline ] || fail "SIGHUP with a new frame rate left no word in the log: $(cat "$dir/keystoned.log")"
+    sleep 0.2
+done
+grep -q "camera.frame_rate 25 asked, the driver runs at 59.94\|camera.frame_rate takes effect on restart" "$dir/keystoned.log" ||
+    fail "the new rate is neither applied nor named restart-needed: $(grep camera.frame_rate "$dir/keystoned.log")"
+rate=$(camera "['frame_rate']")
+python3 -c "import sys; sys.exit(0 if abs($rate - 59.94) < 0.01 else 1)" || fail "camera.frame_rate is $rate after the reload, not what the driver runs at"
 kill -TERM $daemon
 wait $daemon
 rc=$?
