@@ -5,7 +5,7 @@ BUILD_TYPE ?= Release
 JOBS ?= $(shell nproc)
 CMAKE_FLAGS ?=
 
-.PHONY: all deps configure build test demo bench clean install
+.PHONY: all deps configure build test test-vm demo bench clean install
 
 all: build
 
@@ -22,6 +22,10 @@ build: configure
 
 test: build
 	cd $(BUILD_DIR) && ctest --output-on-failure -j$(JOBS) --timeout 600
+
+# The qemu guests alone (tests/vm): real kernel drivers, the systemd boot.
+test-vm: build
+	cd $(BUILD_DIR) && ctest --output-on-failure -R '^vm\.' --timeout 600
 
 demo: build
 	./scripts/demo $(BUILD_DIR)

@@ -95,6 +95,7 @@ struct LibcameraSource::State {
     std::mutex mutex;
     std::deque<lc::Request*> completed;
     std::atomic<bool> removed{false};
+    bool lost = false;  // the loop took the camera for gone (stalled, ENODEV)
 
     // The loop's own.
     uint64_t generation = 0;
@@ -254,27 +255,30 @@ void LibcameraSource::State::convert(const lc::FrameBuffer& buffer, cv::Mat* out
 }
 
 void LibcameraSource::State::stop() {
-    if (started) {
-        camera->stop();
-        started = false;
-    }
+    // A camera whose device is gone is not stopped: libcamera 0.0.3 cannot
+    // get its queued buffers back from a removed device and aborts the
+    // process in PipelineHandler::stop(). It is abandoned instead; once the
+    // manager's thread has ended, nothing refers to our requests any more
+    // and they go with the rest.
+    const bool gone = removed || lost;
+    if (started && !gone) camera->stop();
+    started = false;
     if (camera) camera->requestCompleted.disconnect();
+    if (manager) manager->cameraRemoved.disconnect();
+    if (gone && manager) manager->stop();
     {
         std::lock_guard<std::mutex> lock(mutex);
         completed.clear();
     }
     requests.clear();
     mapped.clear();
-    if (allocator && stream) allocator->free(stream);
+    if (allocator && stream && !gone) allocator->free(stream);
     allocator.reset();
     config.reset();
-    if (acquired) camera->release();
+    if (acquired && !gone) camera->release();
     acquired = false;
     camera.reset();
-    if (manager) {
-        manager->cameraRemoved.disconnect();
-        manager->stop();
-    }
+    if (manager && !gone) manager->stop();
     manager.reset();
 }
 
@@ -429,10 +433,13 @@ bool LibcameraSource::next(Frame* frame) {
         done.swap(s.completed);
     }
     const double now = monotonicSeconds();
-    if (!done.empty()) s.lastDelivery = now;
-    else if (now - s.lastDelivery > kStallSeconds)
+    if (!done.empty()) {
+        s.lastDelivery = now;
+    } else if (now - s.lastDelivery > kStallSeconds) {
+        s.lost = true;
         throw DeviceLost("libcamera: camera " + s.id + " delivered nothing for " +
                          std::to_string(static_cast<int>(kStallSeconds)) + " s");
+    }
     lc::Request* newest = nullptr;
     for (lc::Request* r : done) {
         if (r->status() == lc::Request::RequestCancelled) continue;
@@ -468,7 +475,10 @@ bool LibcameraSource::next(Frame* frame) {
             s.pending.clear();
         }
         if (const int e = s.camera->queueRequest(r); e < 0) {
-            if (e == -ENODEV) throw DeviceLost("libcamera: camera " + s.id + " went away");
+            if (e == -ENODEV) {
+                s.lost = true;
+                throw DeviceLost("libcamera: camera " + s.id + " went away");
+            }
             throw std::runtime_error("Failed to queue a request on camera " + s.id + ": " + std::strerror(-e));
         }
     }

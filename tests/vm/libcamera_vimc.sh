@@ -5,8 +5,8 @@
 # IPA module, in a qemu guest. Checks that LibcameraSource streams and
 # locks its controls (the GoogleTest LibcameraSource.* cases, which skip
 # without a camera, must pass there), that `keystoned --list-cameras` lists
-# the camera, and that keystoned on it survives `rmmod vimc` and picks the
-# camera up again when the module is back.
+# the camera, and that keystoned on it survives the device being unbound (an
+# unplug) and picks the camera up again when it is bound again.
 #
 # usage: libcamera_vimc.sh BIN   (BIN: keystoned, keystonectl, test_daemon)
 # Exit 77 when no guest can be started, vimc cannot be built here, or the

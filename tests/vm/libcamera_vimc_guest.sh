@@ -55,18 +55,17 @@ sleep 2
 f1=$(frames)
 [ "${f1:-0}" -gt "${f0:-0}" ] || fail "keystoned processes no frames from vimc ($f0 -> $f1)"
 
-# An open camera holds its module: the device is unbound first (what an
-# unplug does), and once keystoned has let go, the module goes too.
+# The device unbound from its driver is what an unplug does; bound again,
+# it is a new camera to libcamera.
 step "unbind vimc.0"
 echo vimc.0 >/sys/bus/platform/drivers/vimc/unbind || fail "unbind vimc.0"
 wait_status "^source: *none" 30
-ctl status | grep -q "no camera\|removed\|went away" || fail "status does not say the camera is gone: $(ctl status)"
-step "rmmod vimc"
-rmmod vimc || fail "rmmod vimc: $(lsmod | grep vimc)"
+ctl status | grep -q "no camera\|removed\|went away\|delivered nothing" ||
+    fail "status does not say the camera is gone: $(ctl status)"
 sleep 1
 ctl status >/dev/null || fail "the socket stopped answering with the camera gone"
-step "modprobe vimc again"
-modprobe vimc || fail "modprobe vimc (again)"
+step "bind vimc.0 again"
+echo vimc.0 >/sys/bus/platform/drivers/vimc/bind || fail "bind vimc.0"
 wait_status "^source: *libcamera platform/vimc.0 Sensor B" 60
 f2=$(frames)
 sleep 2
