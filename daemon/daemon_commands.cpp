@@ -96,6 +96,7 @@ nlohmann::json Daemon::status() const {
         {"record_frames_dropped", recordDropped_ + (recorder_ ? recorder_->dropped() : 0)},
         {"worker_jobs", worker_ ? worker_->pending() : 0},
     };
+    if (source_ && !source_->report().is_null()) j["camera"] = source_->report();
     if (!sourceProblem_.empty()) j["source_error"] = sourceProblem_;
     if (sourceEnded_) j["source_ended"] = true;
     if (!calibrationProblem_.empty()) j["calibration_error"] = calibrationProblem_;
@@ -259,6 +260,8 @@ std::optional<nlohmann::json> Daemon::startRecording(const Request& request, Req
     scene.frameRate = config_.camera == CameraKind::Replay
                           ? dynamic_cast<drivers::ReplaySource&>(*source_).scene().frameRate
                           : config_.frameRate;
+    // The rate the camera runs at, when it says, not the one asked for.
+    if (source_ && source_->frameRate() > 0) scene.frameRate = source_->frameRate();
     scene.greenFramePx = config_.greenFramePx;
     scene.contentWidth = config_.contentWidth;
     scene.contentHeight = config_.contentHeight;
