@@ -24,6 +24,7 @@ option(KEYSTONE_KMS "DRM/KMS display (libdrm, GBM)" ON)
 option(KEYSTONE_V4L2 "V4L2 camera frame source" ON)
 option(KEYSTONE_LIBCAMERA "libcamera frame source" ON)
 option(KEYSTONE_WERROR "Treat warnings as errors" OFF)
+option(KEYSTONE_MAN "Man pages (scdoc)" ON)
 
 # Every program lands in <build dir>/bin (CONVENTIONS.md).
 set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
@@ -44,6 +45,9 @@ if(KEYSTONE_WERROR)
   target_compile_options(keystone_options INTERFACE -Werror)
 endif()
 target_include_directories(keystone_options INTERFACE ${PROJECT_SOURCE_DIR})
+# The one version string (--version, the status reply); project() above is
+# its only source, NEWS and debian/changelog follow it (cli.version checks).
+target_compile_definitions(keystone_options INTERFACE KEYSTONE_VERSION="${PROJECT_VERSION}")
 
 if(KEYSTONE_BUILD_TESTS)
   enable_testing()
@@ -57,6 +61,9 @@ add_subdirectory(drivers)
 add_subdirectory(gl)
 add_subdirectory(daemon)
 add_subdirectory(tools)
+if(KEYSTONE_MAN)
+  add_subdirectory(man)
+endif()
 if(KEYSTONE_BUILD_TESTS)
   add_subdirectory(tests)
 endif()

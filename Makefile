@@ -55,3 +55,22 @@ test-arm64 test-armhf: test-%: deps
 	    -DKEYSTONE_SYSROOT=$(abspath $(SYSROOT_DIR)/$*) $(ARM_CMAKE_FLAGS)
 	cmake --build build-$* -j$(JOBS)
 	cd build-$* && ctest --output-on-failure -j$(JOBS) --timeout 600
+
+# Debian packages (debian/, scripts/build-deb): keystoned and keystone-tools,
+# built with dpkg-buildpackage and checked by lintian; every architecture's
+# .deb, .ddeb, .buildinfo and .changes land in DEB_DIR. The ARM packages are
+# cross-built against the sysroots of test-arm64/test-armhf. test-deb
+# installs the amd64 packages in a clean Debian 12 chroot (tests/pkg).
+DEB_DIR ?= build-deb
+
+.PHONY: deb deb-arm64 deb-armhf test-deb
+
+deb: deps
+	JOBS=$(JOBS) ./scripts/build-deb $(DEB_DIR)
+
+deb-arm64 deb-armhf: deb-%: deps
+	./scripts/make-sysroot $* $(SYSROOT_DIR)/$*
+	JOBS=$(JOBS) ./scripts/build-deb $(DEB_DIR) $* $(SYSROOT_DIR)/$*
+
+test-deb: deb
+	./tests/pkg/install-test $(DEB_DIR)

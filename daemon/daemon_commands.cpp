@@ -61,6 +61,7 @@ nlohmann::json Daemon::handle(const Request& request) {
 nlohmann::json Daemon::status() const {
     nlohmann::json j = {
         {"state", toString(state_)},
+        {"version", KEYSTONE_VERSION},
         {"frame_rate", frameRate_},
         {"frames_processed", framesProcessed_},
         {"frames_dropped", framesDropped_},

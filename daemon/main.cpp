@@ -36,6 +36,7 @@ void usage(FILE* out) {
                  "       keystoned --replay DIR [--trace FILE] [--fixed-point]\n"
                  "       keystoned --check-config FILE\n"
                  "       keystoned --list-cameras | --list-displays\n"
+                 "       keystoned --version\n"
                  "  --config FILE        run the daemon with this configuration (default %s)\n"
                  "  --socket PATH        control socket (overrides the configuration)\n"
                  "  --check-config FILE  validate a configuration file and exit\n"
@@ -43,7 +44,8 @@ void usage(FILE* out) {
                  "  --list-displays      list the DRM cards: connectors, modes, CRTCs, planes\n"
                  "  --replay DIR         play a scene directory through the pipeline, no display\n"
                  "  --trace FILE         write one JSON line per frame (replay default: stdout)\n"
-                 "  --fixed-point        run the particle filter in Q16.16 fixed point\n",
+                 "  --fixed-point        run the particle filter in Q16.16 fixed point\n"
+                 "  --version            print the version and exit\n",
                  kDefaultConfig);
 }
 
@@ -103,7 +105,10 @@ int main(int argc, char** argv) {
         else if (arg == "--check-config") checkConfig = value();
         else if (arg == "--list-cameras") listCameras = true;
         else if (arg == "--list-displays") listDisplays = true;
-        else if (arg == "--help" || arg == "-h") {
+        else if (arg == "--version") {
+            std::printf("keystoned %s\n", KEYSTONE_VERSION);
+            return 0;
+        } else if (arg == "--help" || arg == "-h") {
             usage(stdout);
             return 0;
         } else {

@@ -5,6 +5,8 @@ target_link_libraries(keystone-tool PRIVATE keystone_drivers keystone_sim keysto
 if(TARGET keystone_gl)
   target_link_libraries(keystone-tool PRIVATE keystone_gl)
 endif()
+include(GNUInstallDirs)
+install(TARGETS keystone-tool RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 
 # keystonectl: the control client of keystoned's socket.
 include(GNUInstallDirs)

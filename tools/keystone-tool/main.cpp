@@ -22,7 +22,7 @@ const Command kCommands[] = {
 };
 
 void usage(FILE* out) {
-    std::fprintf(out, "usage: keystone-tool COMMAND [ARGS]\ncommands:\n");
+    std::fprintf(out, "usage: keystone-tool COMMAND [ARGS]\n       keystone-tool --version\ncommands:\n");
     for (const auto& c : kCommands) std::fprintf(out, "  %s\n", c.help);
 }
 
@@ -32,6 +32,10 @@ int main(int argc, char** argv) {
     if (argc < 2 || !std::strcmp(argv[1], "--help") || !std::strcmp(argv[1], "-h")) {
         usage(argc < 2 ? stderr : stdout);
         return argc < 2 ? 2 : 0;
+    }
+    if (!std::strcmp(argv[1], "--version")) {
+        std::printf("keystone-tool %s\n", KEYSTONE_VERSION);
+        return 0;
     }
     for (const auto& c : kCommands) {
         if (std::strcmp(argv[1], c.name) != 0) continue;

@@ -24,6 +24,7 @@ constexpr const char* kDefaultSocket = "/run/keystoned/control.sock";
 void usage(FILE* out) {
     std::fprintf(out,
                  "usage: keystonectl [--socket PATH] [--json] [--timeout SECONDS] COMMAND [ARGS]\n"
+                 "       keystonectl --version\n"
                  "commands:\n"
                  "  status                        state, frame rate, plane and pre-warp\n"
                  "  pause | resume                hold the current correction / track again\n"
@@ -106,6 +107,7 @@ std::string numbers(const json& a, int precision) {
 
 void printStatus(const json& r) {
     std::printf("state:      %s\n", r.value("state", "?").c_str());
+    if (r.contains("version")) std::printf("version:    %s\n", r["version"].get<std::string>().c_str());
     std::printf("frame rate: %.1f fps (%llu processed, %llu dropped, %.1f ms last)\n", r.value("frame_rate", 0.0),
                 static_cast<unsigned long long>(r.value("frames_processed", 0ull)),
                 static_cast<unsigned long long>(r.value("frames_dropped", 0ull)), r.value("ms", 0.0));
@@ -182,7 +184,10 @@ int main(int argc, char** argv) {
         else if (a == "--json") asJson = true;
         else if (a == "--timeout") timeout = std::atof(value());
         else if (a == "--count") count = std::atol(value());
-        else if (a == "--help" || a == "-h") {
+        else if (a == "--version") {
+            std::printf("keystonectl %s\n", KEYSTONE_VERSION);
+            return kOk;
+        } else if (a == "--help" || a == "-h") {
             usage(stdout);
             return kOk;
         } else if (a.size() > 1 && a[0] == '-') {

@@ -1,0 +1,95 @@
+keystonectl(1)
+
+# NAME
+
+keystonectl - control the keystone-correction daemon
+
+# SYNOPSIS
+
+*keystonectl* [*--socket* _PATH_] [*--json*] [*--timeout* _SECONDS_] _COMMAND_ [_ARGS_]
+
+*keystonectl* *--version* | *--help*
+
+# DESCRIPTION
+
+*keystonectl* sends one request to *keystoned*(8) over its control socket
+and prints the reply, readable by a person by default and as the daemon's own
+JSON object with *--json*. The socket belongs to the group *keystone*: add a
+user to it to let them control the daemon.
+
+# OPTIONS
+
+*--socket* _PATH_
+	The daemon's control socket. Default: _/run/keystoned/control.sock_.
+
+*--json*
+	Print the daemon's reply (and, for *subscribe*, each event) as one JSON
+	object a line.
+
+*--timeout* _SECONDS_
+	How long to wait for the reply; 0 waits for ever. Default: 10.
+
+*--count* _N_
+	With *subscribe*: stop after _N_ events.
+
+*--version*
+	Print the version and exit.
+
+*--help*, *-h*
+	Print a summary of the commands and exit.
+
+# COMMANDS
+
+*status*
+	The daemon's version, state (*searching*, *tracking* or *paused*), frame
+	rate, frames processed and dropped, the camera and display in use, the
+	content, whether a calibration is loaded, and when tracking the wall's
+	plane and the pre-warp homography.
+
+*pause*, *resume*
+	Hold the current correction on the projector, or track again.
+
+*recalibrate*
+	Forget the current lock and search for the green frame again.
+
+*content pattern* _NAME_
+	Show a test pattern: *checkerboard*, *grid*, *bars*, *white* or *black*.
+
+*content image* _PATH_, *content video* _PATH_
+	Show an image or a video file, read by the daemon.
+
+*snapshot* _DIR_
+	Save the current camera frame and projector output as _camera.png_ and
+	_output.png_ into _DIR_.
+
+*record start* _DIR_, *record stop*
+	Record the camera frames into a replay directory (see *keystoned*(8),
+	*--replay*), or stop recording.
+
+*subscribe* [*--count* _N_]
+	Print state changes and once a second the frame rate and frame counts,
+	until interrupted or _N_ events have arrived.
+
+# EXIT STATUS
+
+*0*
+	The daemon replied ok.
+
+*1*
+	The daemon replied with an error (printed as _code_: _message_).
+
+*2*
+	Usage error.
+
+*3*
+	Cannot connect to the socket, or the connection broke before a reply.
+
+# EXAMPLES
+
+	keystonectl status++
+	keystonectl content pattern grid++
+	keystonectl --json subscribe --count 5
+
+# SEE ALSO
+
+*keystoned*(8), *keystone-tool*(1), *keystoned.conf*(5)

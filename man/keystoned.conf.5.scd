@@ -1,0 +1,148 @@
+keystoned.conf(5)
+
+# NAME
+
+keystoned.conf - configuration of the keystone-correction daemon
+
+# SYNOPSIS
+
+_/etc/keystoned/keystoned.conf_
+
+# DESCRIPTION
+
+*keystoned*(8) reads a TOML file of the tables below. Every key may be left
+out and takes its default. An unknown table or key, a value of the wrong
+type or out of range is an error that names the file, the line and the key
+(_FILE_:_LINE_: _KEY_: _reason_); *keystoned --check-config* _FILE_ checks a
+file without starting the daemon. After an edit, *systemctl reload
+keystoned* (SIGHUP) applies what can change at run time.
+
+The packaged file is a conffile: an upgrade keeps your edits.
+
+# [daemon]
+
+*state_directory* = _PATH_
+	Where calibration.yml, state.json, snapshots and recordings live.
+	Default: systemd's StateDirectory= (_/var/lib/keystoned_).
+
+*socket* = _PATH_
+	The control socket when systemd passes none. Default:
+	_/run/keystoned/control.sock_.
+
+*control_group* = _NAME_
+	The group whose members may use the control socket. Default: *keystone*.
+
+*max_clients* = _N_
+	Control connections served at once, 1..1024. Default: 16.
+
+*watchdog* = _BOOL_
+	Ping the systemd watchdog (WatchdogSec= of the unit). Default: true.
+
+# [camera]
+
+*source* = "v4l2" | "sim" | "replay"
+	Where camera frames come from: a V4L2 device (a USB UVC camera), the
+	simulated rig, or a recorded scene directory.
+
+*device* = _PATH_
+	The V4L2 device, e.g. _/dev/video0_ (*keystoned --list-cameras*).
+
+*pixel_format* = "auto" | "yuyv" | "mjpeg"
+	The V4L2 capture format; *auto* takes what the camera offers.
+
+*replay_dir* = _DIR_
+	With *source* = "replay": the scene directory to play.
+
+*width* = _N_, *height* = _N_
+	The camera image size, 16..8192.
+
+*frame_rate* = _FPS_
+	The camera frame rate, 1..240.
+
+*calibration* = _FILE_
+	The projector-camera calibration (OpenCV FileStorage YAML), relative to
+	the state directory. Default: calibration.yml.
+
+# [sim]
+
+The simulated rig, with *source* = "sim".
+
+*scenario* = _NAME_
+	The motion of the simulated projector (*keystone-tool sim --list*).
+
+*frames* = _N_
+	Frames to play, 0 for the scenario's own length.
+
+*loop* = _BOOL_
+	Start the scenario again after its last frame.
+
+*pace* = "realtime" | "lockstep"
+	*realtime*: the simulated camera keeps the wall clock, and frames the
+	daemon cannot process in time are dropped; *lockstep*: the simulated
+	world waits for the daemon, one frame per frame processed.
+
+*noise* = _S_
+	Camera noise, grey levels 0..100.
+
+*seed* = _N_
+	The random seed (a non-negative integer).
+
+# [display]
+
+*kind* = "kms" | "headless" | "sim-projector"
+	*kms*: the projector on DRM/KMS (atomic mode setting, GBM and EGL);
+	*headless*: render offscreen and show nothing; *sim-projector*: the
+	simulated rig's projector (needs *source* = "sim").
+
+*renderer* = "auto" | "gl" | "cpu"
+	*auto*: GL where it works, else the CPU (OpenCV). *kms* always renders
+	with GL.
+
+*card* = _NAME_
+	The DRM card, "card1" or "/dev/dri/card1". Default: the first card with
+	a connected connector (*keystoned --list-displays*).
+
+*connector* = _NAME_
+	E.g. "HDMI-A-1". Default: the first connected one.
+
+*mode* = "_W_x_H_" | "_W_x_H_@_HZ_"
+	E.g. "1280x720@60". Default: the connector's preferred mode.
+
+*plane* = "primary" | "overlay"
+	The plane the content goes to; it must take XRGB8888 or ARGB8888.
+
+# [content]
+
+*pattern* = _NAME_, *image* = _PATH_, *video* = _PATH_
+	What is projected, at most one of them: a test pattern (checkerboard,
+	grid, bars, white, black), an image or a video file.
+
+*width* = _N_, *height* = _N_
+	The content size, 16..8192; its aspect is kept on the wall.
+
+*green_frame_px* = _N_
+	Width of the green frame drawn around the content, 1..200 pixels.
+
+# [tracker]
+
+*filter* = "float" | "fixed"
+	The particle filter's arithmetic: floating point, or Q16.16 fixed point
+	for boards without a fast FPU.
+
+# EXAMPLE
+
+```
+[camera]
+source = "v4l2"
+device = "/dev/video0"
+width = 640
+height = 480
+
+[display]
+kind = "kms"
+mode = "1280x720@60"
+```
+
+# SEE ALSO
+
+*keystoned*(8), *keystonectl*(1)
