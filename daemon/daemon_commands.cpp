@@ -80,6 +80,7 @@ nlohmann::json Daemon::status() const {
         recording = {{"dir", recorder_->dir()}, {"frames", recorder_->frames()}, {"frames_dropped", recorder_->dropped()}};
     nlohmann::json j = {
         {"state", toString(state_)},
+        {"version", KEYSTONE_VERSION},
         {"frame_rate", frameRate_},
         {"frames_processed", framesProcessed_},
         {"frames_dropped", framesDropped_},
