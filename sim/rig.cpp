@@ -10,8 +10,16 @@
 // projector's light there. The projector image is prepared once per frame:
 // decoded to linear light, padded with black, blurred by the defocus and
 // multiplied by vignetting and gain, so each lookup is one bilinear sample.
-// The averaged linear light is blurred by the camera optics, encoded with the
-// camera's gamma and given sensor noise.
+// The averaged linear light is blurred by the camera optics and developed by
+// the sensor model (sim/camera_effects.hpp: by default the camera's gamma and
+// Gaussian noise).
+//
+// Time: with an exposure, each camera pixel's sub-rays sample the exposure
+// at different moments (timeSamples of them, the sub-rays of several passes
+// over the pixel), each moment with the wall's pose then and the share of
+// the projector's colour fields lit in that slice of the exposure; with a
+// rolling shutter every row has its own moments. The hand and the card are
+// taken at the frame's time.
 #include "sim/rig.hpp"
 
 #include <Eigen/Dense>
@@ -20,6 +28,7 @@
 #include <cmath>
 #include <mutex>
 #include <numbers>
+#include <optional>
 #include <opencv2/imgproc.hpp>
 #include <stdexcept>
 #include <vector>
@@ -138,6 +147,44 @@ const Rig::RenderCache& Rig::renderCache() const {
 }
 
 cv::Mat Rig::render(const cv::Mat& projectorImage, const Pose& wall, uint64_t seed) const {
+    Shot shot;
+    shot.pose = wall;
+    return render(projectorImage, shot, seed);
+}
+
+cv::Mat Rig::render(const cv::Mat& projectorImage, const Shot& shot, uint64_t seed) const {
+    cv::Mat linear = renderLinear(projectorImage, shot);
+    if (optics_.blurSigmaPx > 0)
+        cv::GaussianBlur(linear, linear, cv::Size(), optics_.blurSigmaPx, optics_.blurSigmaPx, cv::BORDER_REPLICATE);
+    // Camera transfer and sensor noise (seeded streams in a fixed order: the
+    // frame is a pure function of its inputs and seed).
+    DevelopInput in;
+    in.gamma = optics_.gamma;
+    in.noiseSigma = optics_.noiseSigma;
+    in.time = shot.time;
+    in.frameSeed = seed;
+    in.sensorSeed = look_.seed;
+    return developFrame(linear, optics_.sensor, in);
+}
+
+namespace {
+
+// The wall (and the card on it) at one moment, in the forms the ray loop
+// needs, and the projector's field weights over that moment's slice of the
+// exposure.
+struct Moment {
+    Eigen::Matrix3d RwT;
+    Eigen::Vector3d t, n, originWall;
+    double d = 0;
+    Eigen::Matrix3d RckT;
+    Eigen::Vector3d tck, nk;
+    double dk = 0;
+    cv::Matx33f mix;  // projector field light -> BGR light, primaries x field weights
+};
+
+}  // namespace
+
+cv::Mat Rig::renderLinear(const cv::Mat& projectorImage, const Shot& shot) const {
     const vision::CameraModel& cam = pair_.camera;
     const vision::ProjectorModel& proj = pair_.projector;
     if (projectorImage.type() != CV_8UC3 || projectorImage.cols != proj.width || projectorImage.rows != proj.height)
@@ -146,12 +193,17 @@ cv::Mat Rig::render(const cv::Mat& projectorImage, const Pose& wall, uint64_t se
     const detail::WallAppearance& look = *cache.wall;
     const int pad = cache.pad;
 
-    // Projector light, linear, padded, defocused, with vignetting and gain.
+    // Projector light per field, linear, padded, defocused, with vignetting
+    // and gain; the black level lights the whole image.
+    const float black = optics_.projectorLight.contrast > 0 ? static_cast<float>(1.0 / optics_.projectorLight.contrast) : 0.0f;
     cv::Mat light(proj.height + 2 * pad, proj.width + 2 * pad, CV_32FC3, cv::Scalar::all(0));
     for (int y = 0; y < proj.height; ++y) {
         const uchar* src = projectorImage.ptr<uchar>(y);
         float* dst = light.ptr<float>(y + pad) + 3 * pad;
-        for (int i = 0; i < 3 * proj.width; ++i) dst[i] = cache.decode[src[i]];
+        if (black > 0)
+            for (int i = 0; i < 3 * proj.width; ++i) dst[i] = black + (1 - black) * cache.decode[src[i]];
+        else
+            for (int i = 0; i < 3 * proj.width; ++i) dst[i] = cache.decode[src[i]];
     }
     if (optics_.defocusSigmaPx > 0)
         cv::GaussianBlur(light, light, cv::Size(), optics_.defocusSigmaPx, optics_.defocusSigmaPx, cv::BORDER_CONSTANT);
@@ -175,7 +227,7 @@ cv::Mat Rig::render(const cv::Mat& projectorImage, const Pose& wall, uint64_t se
     const Eigen::Matrix3d A = Kpad * pair_.R;
     const Eigen::Vector3d b = Kpad * pair_.t;
 
-    // Bilinear projector light at camera-frame point X; black outside.
+    // Bilinear projector light per field at camera-frame point X; black outside.
     const auto projectorLight = [&](const Eigen::Vector3d& X, float* out) {
         out[0] = out[1] = out[2] = 0;
         const Eigen::Vector3d h = A * X + b;
@@ -190,111 +242,174 @@ cv::Mat Rig::render(const cv::Mat& projectorImage, const Pose& wall, uint64_t se
             out[c] = (1 - fv) * ((1 - fu) * p0[c] + fu * p0[3 + c]) + fv * ((1 - fu) * p1[c] + fu * p1[3 + c]);
     };
 
-    const Eigen::Matrix3d RwT = wall.R.transpose();
-    const Eigen::Vector3d n = wall.R.col(2);
-    const double d = n.dot(wall.t);
-    const bool planar = surface_->isPlanar();
-    const Eigen::Vector3d originWall = -RwT * wall.t;
+    // The moments: per row (rolling shutter) and per slice of the exposure
+    // (motion blur, the DLP fields), `slots` of them per row.
+    const int ss2 = optics_.supersample * optics_.supersample;
+    const double exposure = optics_.exposureMs * 1e-3, readout = optics_.readoutMs * 1e-3;
+    const bool timed = exposure > 0;
+    const int passes = timed ? std::max(1, (optics_.timeSamples + ss2 - 1) / ss2) : 1;
+    const int slots = timed ? passes * ss2 : 1;
+    const bool perRow = readout > 0 || (optics_.dlp.enabled && !timed) || timed;
+    const bool moving = static_cast<bool>(shot.poseAt) && (readout > 0 || timed);
+    const bool identityMix = !optics_.dlp.enabled && optics_.projectorLight.primaries == cv::Matx33f::eye();
+    const int momentRows = perRow ? cam.height : 1;
+    std::vector<Moment> moments(static_cast<size_t>(momentRows) * static_cast<size_t>(slots));
+    const Eigen::Vector3d Cp = pair_.projectorCentre();
+    for (int r = 0; r < momentRows; ++r) {
+        const double rowTime = shot.time + (cam.height > 1 && perRow ? (r - 0.5 * (cam.height - 1)) * readout / (cam.height - 1) : 0.0);
+        for (int j = 0; j < slots; ++j) {
+            const double t0 = rowTime + exposure * (static_cast<double>(j) / slots - 0.5);
+            const double t1 = rowTime + exposure * (static_cast<double>(j + 1) / slots - 0.5);
+            const Pose wall = moving ? shot.poseAt(0.5 * (t0 + t1)) : shot.pose;
+            Moment& m = moments[static_cast<size_t>(r) * static_cast<size_t>(slots) + static_cast<size_t>(j)];
+            m.RwT = wall.R.transpose();
+            m.t = wall.t;
+            m.n = wall.R.col(2);
+            m.d = m.n.dot(wall.t);
+            m.originWall = -m.RwT * wall.t;
+            const Eigen::Matrix3d Rck = wall.R * look_.cardPose.R;
+            m.RckT = Rck.transpose();
+            m.tck = wall.R * look_.cardPose.t + wall.t;
+            m.nk = Rck.col(2);
+            m.dk = m.nk.dot(m.tck);
+            const cv::Vec3f w = dlpFieldWeights(optics_.dlp, t0, t1);
+            m.mix = optics_.projectorLight.primaries * cv::Matx33f::diag(w);
+        }
+    }
 
-    // The calibration card, a rectangle in the plane nk . X = dk.
+    const bool planar = surface_->isPlanar();
     const bool card = look_.cardSize.x() > 0 && look_.cardSize.y() > 0;
-    const Eigen::Matrix3d Rck = wall.R * look_.cardPose.R;
-    const Eigen::Matrix3d RckT = Rck.transpose();
-    const Eigen::Vector3d tck = wall.R * look_.cardPose.t + wall.t;
-    const Eigen::Vector3d nk = Rck.col(2);
-    const double dk = nk.dot(tck);
     const double halfW = 0.5 * look_.cardSize.x(), halfH = 0.5 * look_.cardSize.y();
-    const auto onCard = [&](const Eigen::Vector3d& X) {
-        const Eigen::Vector3d Xk = RckT * (X - tck);
+    const auto onCard = [&](const Moment& m, const Eigen::Vector3d& X) {
+        const Eigen::Vector3d Xk = m.RckT * (X - m.tck);
         return std::abs(Xk.x()) <= halfW && std::abs(Xk.y()) <= halfH;
     };
-    const Eigen::Vector3d Cp = pair_.projectorCentre();
     // Whether the card stands between the projector and wall point X.
-    const auto inCardShadow = [&](const Eigen::Vector3d& X) {
+    const auto inCardShadow = [&](const Moment& m, const Eigen::Vector3d& X) {
         const Eigen::Vector3d seg = X - Cp;
-        const double den = nk.dot(seg);
+        const double den = m.nk.dot(seg);
         if (std::abs(den) < 1e-15) return false;
-        const double lambda = (dk - nk.dot(Cp)) / den;
-        return lambda > 0 && lambda < 1 && onCard(Cp + lambda * seg);
+        const double lambda = (m.dk - m.nk.dot(Cp)) / den;
+        return lambda > 0 && lambda < 1 && onCard(m, Cp + lambda * seg);
+    };
+    // Where the segment from the projector to wall-frame point Xw crosses the
+    // wall-parallel plane z_w = zPlane (nullopt when it does not).
+    const auto crossing = [&](const Moment& m, const Eigen::Vector3d& Xw, double zPlane) -> std::optional<Eigen::Vector2d> {
+        const Eigen::Vector3d Cw = m.RwT * (Cp - m.t);
+        const double den = Xw.z() - Cw.z();
+        if (std::abs(den) < 1e-15) return std::nullopt;
+        const double lambda = (zPlane - Cw.z()) / den;
+        if (!(lambda > 0 && lambda < 1)) return std::nullopt;
+        const Eigen::Vector3d P = Cw + lambda * (Xw - Cw);
+        return Eigen::Vector2d(P.x(), P.y());
+    };
+    const Occluder& hand = look_.hand;
+    const WallEdge& edge = look_.edge;
+    const bool edgeOn = edge.enabled && planar;
+    const double handTime = shot.time;
+    const auto inHandShadow = [&](const Moment& m, const Eigen::Vector3d& Xw) {
+        const auto p = crossing(m, Xw, -hand.depth);
+        return p && hand.covers(p->x(), p->y(), handTime);
     };
 
     const float ambient = static_cast<float>(optics_.ambient);
-    const int ss2 = optics_.supersample * optics_.supersample;
-    const float weight = 1.0f / static_cast<float>(ss2);
+    const float weight = 1.0f / static_cast<float>(ss2 * passes);
     cv::Mat linear(cam.height, cam.width, CV_32FC3);
-    const float* ray = cache.rays.data();
     for (int y = 0; y < cam.height; ++y) {
         float* out = linear.ptr<float>(y);
+        const Moment* rowMoments = &moments[static_cast<size_t>(perRow ? y : 0) * static_cast<size_t>(slots)];
+        const float* rowRays = cache.rays.data() + static_cast<size_t>(y) * static_cast<size_t>(cam.width) * static_cast<size_t>(ss2) * 2;
         for (int x = 0; x < cam.width; ++x, out += 3) {
             float acc[3] = {0, 0, 0};
-            for (int k = 0; k < ss2; ++k, ray += 2) {
-                const Eigen::Vector3d q(ray[0], ray[1], 1.0);
-                // Wall hit: depth z and wall-frame (x, y).
-                double z = 0, wx = 0, wy = 0;
-                bool hit = false;
-                if (planar) {
-                    const double nq = n.dot(q);
-                    if (nq != 0) {
-                        z = d / nq;
+            const float* pixelRays = rowRays + static_cast<size_t>(x) * static_cast<size_t>(ss2) * 2;
+            for (int p = 0; p < passes; ++p) {
+                const float* ray = pixelRays;
+                for (int k = 0; k < ss2; ++k, ray += 2) {
+                    const Moment& m = rowMoments[p * ss2 + k];
+                    const Eigen::Vector3d q(ray[0], ray[1], 1.0);
+                    // Wall hit: depth z and wall-frame (x, y).
+                    double z = 0, wx = 0, wy = 0;
+                    bool hit = false;
+                    if (planar) {
+                        const double nq = m.n.dot(q);
+                        if (nq != 0) {
+                            z = m.d / nq;
+                            hit = z > 0;
+                            if (hit) {
+                                const Eigen::Vector3d Xw = m.RwT * (z * q - m.t);
+                                wx = Xw.x();
+                                wy = Xw.y();
+                            }
+                        }
+                    } else if (const auto Xw = surface_->intersect(m.originWall, m.RwT * q.normalized())) {
+                        const Eigen::Vector3d Xc = m.RwT.transpose() * *Xw + m.t;
+                        z = Xc.z();
                         hit = z > 0;
-                        if (hit) {
-                            const Eigen::Vector3d Xw = RwT * (z * q - wall.t);
-                            wx = Xw.x();
-                            wy = Xw.y();
+                        wx = Xw->x();
+                        wy = Xw->y();
+                    }
+                    cv::Vec3f albedo;
+                    float lit[3] = {0, 0, 0};
+                    bool front = false;  // the card or the hand, in front of the wall
+                    if (card) {
+                        const double nq = m.nk.dot(q);
+                        const double zc = nq != 0 ? m.dk / nq : -1;
+                        if (zc > 0 && (!hit || zc < z) && onCard(m, zc * q)) {
+                            front = true;
+                            albedo = cv::Vec3f::all(static_cast<float>(look_.cardAlbedo));
+                            projectorLight(zc * q, lit);
                         }
                     }
-                } else if (const auto Xw = surface_->intersect(originWall, RwT * q.normalized())) {
-                    z = (wall.R * *Xw + wall.t).z();
-                    hit = z > 0;
-                    wx = Xw->x();
-                    wy = Xw->y();
-                }
-                cv::Vec3f albedo;
-                float lit[3];
-                bool cardHit = false;
-                if (card) {
-                    const double nq = nk.dot(q);
-                    const double zc = nq != 0 ? dk / nq : -1;
-                    if (zc > 0 && (!hit || zc < z) && onCard(zc * q)) {
-                        cardHit = true;
-                        albedo = cv::Vec3f::all(static_cast<float>(look_.cardAlbedo));
-                        projectorLight(zc * q, lit);
+                    if (!front && hand.enabled) {
+                        const double nq = m.n.dot(q);
+                        const double zh = nq != 0 ? (m.d - hand.depth) / nq : -1;
+                        if (zh > 0 && (!hit || zh < z)) {
+                            const Eigen::Vector3d Xh = m.RwT * (zh * q - m.t);
+                            if (hand.covers(Xh.x(), Xh.y(), handTime)) {
+                                front = true;
+                                albedo = hand.albedo;
+                                projectorLight(zh * q, lit);
+                            }
+                        }
+                    }
+                    if (!front) {
+                        if (!hit) continue;  // nothing there: no light
+                        Eigen::Vector3d X = z * q;
+                        bool shadow = false;
+                        if (edgeOn && wx > edge.x) {
+                            // Past the wall's edge: the surface behind, or the
+                            // step between the two, which the projector does not reach.
+                            const double nq = m.n.dot(q);
+                            const double z2 = (m.d + edge.depth) / nq;
+                            const Eigen::Vector3d Xw2 = m.RwT * (z2 * q - m.t);
+                            if (Xw2.x() > edge.x) {
+                                X = z2 * q;
+                                albedo = edge.albedo;
+                                const auto cut = crossing(m, Xw2, 0.0);
+                                shadow = cut && cut->x() < edge.x;
+                            } else {
+                                albedo = edge.albedo * 0.5f;
+                                shadow = true;
+                            }
+                        } else {
+                            albedo = look.albedo(wx, wy);
+                        }
+                        if (!shadow && card) shadow = inCardShadow(m, X);
+                        if (!shadow && hand.enabled) shadow = inHandShadow(m, m.RwT * (X - m.t));
+                        if (!shadow) projectorLight(X, lit);
+                    }
+                    if (identityMix) {
+                        for (int c = 0; c < 3; ++c) acc[c] += albedo[c] * (ambient + lit[c]);
+                    } else {
+                        for (int c = 0; c < 3; ++c)
+                            acc[c] += albedo[c] * (ambient + m.mix(c, 0) * lit[0] + m.mix(c, 1) * lit[1] + m.mix(c, 2) * lit[2]);
                     }
                 }
-                if (!cardHit) {
-                    if (!hit) continue;  // nothing there: no light
-                    const Eigen::Vector3d X = z * q;
-                    albedo = look.albedo(wx, wy);
-                    if (card && inCardShadow(X))
-                        lit[0] = lit[1] = lit[2] = 0;
-                    else
-                        projectorLight(X, lit);
-                }
-                for (int c = 0; c < 3; ++c) acc[c] += albedo[c] * (ambient + lit[c]);
             }
             for (int c = 0; c < 3; ++c) out[c] = acc[c] * weight;
         }
     }
-
-    if (optics_.blurSigmaPx > 0)
-        cv::GaussianBlur(linear, linear, cv::Size(), optics_.blurSigmaPx, optics_.blurSigmaPx, cv::BORDER_REPLICATE);
-
-    // Camera transfer, sensor noise (one seeded stream, pixel by pixel in
-    // row-major order: the frame is a pure function of its inputs and seed).
-    cv::Mat frame(cam.height, cam.width, CV_8UC3);
-    detail::GaussianNoise noise(seed);
-    const auto encode = static_cast<float>(1.0 / optics_.gamma);
-    const double sigma = optics_.noiseSigma;
-    for (int y = 0; y < cam.height; ++y) {
-        const float* src = linear.ptr<float>(y);
-        uchar* dst = frame.ptr<uchar>(y);
-        for (int i = 0; i < 3 * cam.width; ++i) {
-            float v = 255.0f * std::pow(std::max(src[i], 0.0f), encode);
-            if (sigma > 0) v += static_cast<float>(sigma * noise.next());
-            dst[i] = cv::saturate_cast<uchar>(v);
-        }
-    }
-    return frame;
+    return linear;
 }
 
 vision::Plane Rig::truthPlane(const Pose& wall) const {

@@ -5,10 +5,14 @@
 
 #include <Eigen/Core>
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <opencv2/core.hpp>
 #include <optional>
 
+#include "sim/camera_effects.hpp"
+#include "sim/dlp.hpp"
+#include "sim/room.hpp"
 #include "vision/camera.hpp"
 
 namespace keystone::sim {
@@ -58,6 +62,15 @@ struct WallLook {
     double cardAlbedo = 0.9;
     double wallAlbedoScale = 1.0;  // scales the wall (paint and fixtures, not the card); a dark background for calibration
     uint64_t seed = 1;             // texture seed
+    // The room (sim/room.hpp), all off by default.
+    WallPattern pattern = WallPattern::Plain;  // what the paint is replaced by
+    // A green poster on the wall (wall frame: left, top, right, bottom,
+    // metres), straddling where the picture's right side falls at 2 m.
+    bool greenPoster = false;
+    Eigen::Vector4d posterRect{0.62, -0.42, 1.02, 0.12};
+    cv::Vec3f posterAlbedo{0.10f, 0.55f, 0.16f};  // BGR: a saturated green print
+    Occluder hand;
+    WallEdge edge;
 };
 
 // Light and sensor.
@@ -70,6 +83,25 @@ struct RigOptics {
     double blurSigmaPx = 0.5;      // camera optical blur, camera pixels
     double noiseSigma = 2.0;       // sensor noise, grey levels (8-bit)
     int supersample = 2;           // rays per camera pixel side (anti-aliasing)
+    // Time (all zero: an instant, a global shutter). Each row integrates
+    // over exposureMs; row y starts (y - (H - 1) / 2) * readoutMs / (H - 1)
+    // after the middle row, so the frame's time, and its truth, is the middle
+    // row's mid-exposure. The wall moves during the exposure (motion blur,
+    // timeSamples poses, rounded up to a multiple of supersample^2) and
+    // between rows (rolling shutter).
+    double exposureMs = 0;
+    double readoutMs = 0;
+    int timeSamples = 8;
+    DlpSequence dlp;                // the projector's colour sequence (sim/dlp.hpp)
+    ProjectorLight projectorLight;  // black level, primaries
+    SensorModel sensor;             // sensor and ISP after the lens (sim/camera_effects.hpp)
+};
+
+// One exposure: when, and how the wall moves around it.
+struct Shot {
+    double time = 0;                     // the middle row's mid-exposure, seconds
+    Pose pose;                           // the wall at `time`
+    std::function<Pose(double)> poseAt;  // the wall at any time; empty: `pose` throughout
 };
 
 class Rig {
@@ -84,6 +116,16 @@ public:
     // The camera frame (8-bit BGR, camera size) for a projector image
     // (8-bit BGR, projector size) and the wall pose; `seed` drives the noise.
     cv::Mat render(const cv::Mat& projectorImage, const Pose& wall, uint64_t seed) const;
+    // The same for an exposure over time (motion blur, rolling shutter, the
+    // DLP sequence, drifting camera controls).
+    cv::Mat render(const cv::Mat& projectorImage, const Shot& shot, uint64_t seed) const;
+    // The linear light on the sensor (CV_32FC3) before blur and the sensor.
+    cv::Mat renderLinear(const cv::Mat& projectorImage, const Shot& shot) const;
+
+    // Copies with one part changed (and their own render cache).
+    Rig withPair(vision::ProCamPair pair) const { return Rig(std::move(pair), surface_, look_, optics_); }
+    Rig withLook(const WallLook& look) const { return Rig(pair_, surface_, look, optics_); }
+    Rig withOptics(const RigOptics& optics) const { return Rig(pair_, surface_, look_, optics); }
 
     // Ground truth for a planar surface: the wall plane in the camera frame.
     vision::Plane truthPlane(const Pose& wall) const;

@@ -9,6 +9,7 @@
 // wall is seen off-axis by acos(cos yaw cos pitch): the trajectories keep
 // that under ~35 degrees.
 #include <Eigen/Geometry>
+#include <algorithm>
 #include <cmath>
 #include <functional>
 #include <numbers>
@@ -17,6 +18,7 @@
 #include <string>
 #include <utility>
 
+#include "sim/effects.hpp"
 #include "sim/random.hpp"
 #include "sim/scenario.hpp"
 
@@ -89,6 +91,9 @@ struct Motion {
     std::string name;
     int defaultFrames;
     std::function<RigState(double)> at;
+    // The trajectory's mean distance and angles, which the geometry knobs
+    // distance / yaw / pitch move.
+    double distance = 2.0, yaw = 0, pitch = 0;
 };
 
 // Trajectory of a named scenario; phases and tremor frequencies come from the
@@ -113,7 +118,7 @@ Motion motionFor(const std::string& name, uint64_t seed) {
                     s.pitch = 7;
                     s.roll = 1.5;
                     return s;
-                }};
+                }, 1.9, 18, 7};
     if (name == "sweep")
         return {name, 240, [=](double t) {
                     RigState s;
@@ -122,7 +127,7 @@ Motion motionFor(const std::string& name, uint64_t seed) {
                     s.pitch = 3 + 12 * std::sin(2 * kPi * t / 5.5 + ph2);
                     s.roll = 2 * std::sin(2 * kPi * t / 7 + ph3);
                     return s;
-                }};
+                }, 1.9, 0, 3};
     if (name == "distance")
         return {name, 180, [=](double t) {
                     RigState s;
@@ -131,7 +136,7 @@ Motion motionFor(const std::string& name, uint64_t seed) {
                     s.pitch = 5 + 3 * std::sin(2 * kPi * t / 4.5 + ph4);
                     s.roll = 1;
                     return s;
-                }};
+                }, 1.85, 14, 5};
     if (name == "tremor")
         return {name, 150, [=](double t) {
                     RigState s;
@@ -140,7 +145,7 @@ Motion motionFor(const std::string& name, uint64_t seed) {
                     s.pitch = 4 + 2 * std::sin(2 * kPi * t / 7 + ph2);
                     s.roll = -1;
                     return shake(s, t, 1.0);
-                }};
+                }, 1.7, 10, 4};
     if (name == "pan")
         return {name, 190, [=](double t) {
                     // Holds and pans of 20-46 degrees, each peaking at <= 60 deg/s.
@@ -151,7 +156,7 @@ Motion motionFor(const std::string& name, uint64_t seed) {
                     s.yaw = panSchedule(t, kPans, -22);
                     s.pitch = 4 + 6 * std::sin(2 * kPi * t / 4.1 + ph1);
                     return shake(s, t, 0.6);
-                }};
+                }, 2.0, 0, 4};
     if (name == "handheld")
         return {name, 300, [=](double t) {
                     // A slow sweep, distance changes, brief pans of +-12 degrees
@@ -165,7 +170,7 @@ Motion motionFor(const std::string& name, uint64_t seed) {
                     s.pitch = 3 + 10 * std::sin(2 * kPi * t / 6.3 + ph2);
                     s.roll = 2 * std::sin(2 * kPi * t / 8.3 + ph4);
                     return shake(s, t, 1.0);
-                }};
+                }, 1.85, 5, 3};
     if (name == "cylinder" || name == "heightfield")
         return {name, 180, [=](double t) {
                     RigState s;
@@ -173,7 +178,18 @@ Motion motionFor(const std::string& name, uint64_t seed) {
                     s.yaw = 12 * std::sin(2 * kPi * t / 8 + ph1);
                     s.pitch = 3 + 6 * std::sin(2 * kPi * t / 6 + ph2);
                     return shake(s, t, 0.5);
-                }};
+                }, 1.9, 0, 3};
+    if (name == "hold")
+        return {name, 60, [=](double t) {
+                    // Held towards the wall: a slow drift of a few degrees
+                    // and centimetres, and tremor.
+                    RigState s;
+                    s.C = Eigen::Vector3d(0.03 * std::sin(2 * kPi * t / 5.3 + ph3), 0.02 * std::sin(2 * kPi * t / 4.3 + ph4), -2.0);
+                    s.yaw = 15 + 2 * std::sin(2 * kPi * t / 6 + ph1);
+                    s.pitch = 5 + 1.5 * std::sin(2 * kPi * t / 4.7 + ph2);
+                    s.roll = 0.5 * std::sin(2 * kPi * t / 7.1 + ph3);
+                    return shake(s, t, 1.0);
+                }, 2.0, 15, 5};
     throw std::invalid_argument("unknown scenario '" + name + "'");
 }
 
@@ -204,13 +220,15 @@ cv::Mat testContent() {
 }  // namespace
 
 std::vector<std::string> scenarioNames() {
-    return {"still", "sweep", "distance", "tremor", "pan", "handheld", "cylinder", "heightfield"};
+    return {"still", "sweep", "distance", "tremor", "pan", "handheld", "cylinder", "heightfield", "hold"};
 }
 
 Scenario makeScenario(const std::string& name, const ScenarioOptions& options) {
     if (options.frames < 0) throw std::invalid_argument("scenario frames must be >= 0");
     if (!(options.noiseSigma >= 0)) throw std::invalid_argument("scenario noise sigma must be >= 0");
     const Motion motion = motionFor(name, options.seed);
+    const EffectList effects = parseEffects(options.effects);
+    const Geometry& g = effects.geometry;
 
     std::shared_ptr<const Surface> surface;
     if (name == "cylinder")
@@ -225,19 +243,87 @@ Scenario makeScenario(const std::string& name, const ScenarioOptions& options) {
     RigOptics optics;
     optics.noiseSigma = options.noiseSigma;
 
+    vision::ProCamPair pair = g.changesPair() ? makePair(options.cameraWidth, options.cameraHeight, g)
+                                              : defaultPair(options.cameraWidth, options.cameraHeight);
+    int greenFramePx = 12;
+    if (g.greenFramePx) greenFramePx = *g.greenFramePx;
+    if (g.frameCameraPx)  // at equal depth a projector pixel spans fx_cam / fx_proj camera pixels
+        greenFramePx = std::max(1, static_cast<int>(std::lround(*g.frameCameraPx * pair.projector.K(0, 0) / pair.camera.K(0, 0))));
+
+    // The trajectory, moved to the knobs' distance and angles; a turned
+    // camera sees the wall rotated the other way.
+    const double scale = g.distanceM ? *g.distanceM / motion.distance : 1.0;
+    const double dYaw = g.yawDeg ? *g.yawDeg - motion.yaw : 0.0, dPitch = g.pitchDeg ? *g.pitchDeg - motion.pitch : 0.0;
+    const Eigen::Matrix3d Rc = Eigen::AngleAxisd(-g.cameraTurnDeg.value_or(0.0) * kDeg, Eigen::Vector3d::UnitY()).toRotationMatrix();
+    const auto at = motion.at;
+    std::function<Pose(double)> trajectory = [at, scale, dYaw, dPitch, Rc](double t) {
+        RigState s = at(t);
+        s.C *= scale;
+        s.yaw += dYaw;
+        s.pitch += dPitch;
+        Pose p = wallPoseFor(s);
+        p.R = Rc * p.R;
+        p.t = Rc * p.t;
+        return p;
+    };
+
     const double frameRate = 30.0;
     const int frames = options.frames > 0 ? options.frames : motion.defaultFrames;
     std::vector<Pose> poses;
     poses.reserve(static_cast<size_t>(frames));
-    for (int i = 0; i < frames; ++i) poses.push_back(wallPoseFor(motion.at(i / frameRate)));
+    for (int i = 0; i < frames; ++i) poses.push_back(trajectory(i / frameRate));
 
-    return Scenario{name,
-                    Rig(defaultPair(options.cameraWidth, options.cameraHeight), std::move(surface), look, optics),
-                    std::move(poses),
-                    frameRate,
-                    12,
-                    testContent(),
-                    options.seed};
+    Scenario scene{name, Rig(std::move(pair), std::move(surface), look, optics), std::move(poses), frameRate,
+                   greenFramePx, testContent(), options.seed, {}, {}, {}, {}};
+    scene.trajectory = std::move(trajectory);
+    applyEffects(scene, effects.effects);
+    scene.effects = options.effects;
+    return scene;
+}
+
+void setCaptureTiming(Scenario& scene, double dropFraction, double jitterMs, uint64_t seed) {
+    if (!scene.trajectory) throw std::invalid_argument("setCaptureTiming needs the scenario's trajectory");
+    if (!(dropFraction >= 0 && dropFraction < 1) || !(jitterMs >= 0))
+        throw std::invalid_argument("setCaptureTiming: drop fraction must be 0..1, jitter >= 0");
+    Random r(seed ^ 0xd20bf7a3eULL);
+    const int n = scene.frameCount();
+    scene.frameTimes.clear();
+    scene.timestamps.clear();
+    long tick = 0;
+    for (int i = 0; i < n; ++i) {
+        if (i > 0) {
+            ++tick;
+            while (r.uniform() < dropFraction) ++tick;  // lost: the next tick is the next frame
+        }
+        const double t = static_cast<double>(tick) / scene.frameRate;
+        scene.frameTimes.push_back(t);
+        scene.timestamps.push_back(t + jitterMs * 1e-3 * r.gaussian());
+        scene.wallPoses[static_cast<size_t>(i)] = scene.trajectory(t);
+    }
+}
+
+double Scenario::frameTime(int i) const {
+    return frameTimes.empty() ? i / frameRate : frameTimes.at(static_cast<size_t>(i));
+}
+
+double Scenario::timestamp(int i) const {
+    return timestamps.empty() ? frameTime(i) : timestamps.at(static_cast<size_t>(i));
+}
+
+Pose Scenario::poseAt(double time) const {
+    if (trajectory) return trajectory(time);
+    if (wallPoses.empty()) throw std::logic_error("scenario has no poses");
+    // Between the per-frame poses: rotation by slerp, translation linearly.
+    const double u = std::clamp(time * frameRate, 0.0, static_cast<double>(wallPoses.size() - 1));
+    const auto i0 = static_cast<size_t>(std::floor(u));
+    const size_t i1 = std::min(i0 + 1, wallPoses.size() - 1);
+    const double a = u - static_cast<double>(i0);
+    const Pose& p0 = wallPoses[i0];
+    const Pose& p1 = wallPoses[i1];
+    Pose p;
+    p.R = Eigen::Quaterniond(p0.R).slerp(a, Eigen::Quaterniond(p1.R)).toRotationMatrix();
+    p.t = (1 - a) * p0.t + a * p1.t;
+    return p;
 }
 
 cv::Mat Scenario::renderFrame(int i) const {
@@ -249,8 +335,11 @@ cv::Mat Scenario::renderFrame(int i, const cv::Mat& projectorImage) const {
     if (i < 0 || i >= frameCount()) throw std::out_of_range("scenario frame index out of range");
     // Each frame's noise from its own stream, so frame i does not depend on
     // which frames were rendered before it.
-    return rig.render(projectorImage, wallPoses[static_cast<size_t>(i)],
-                      detail::mixSeed(seed * 0x100000001b3ULL + static_cast<uint64_t>(i)));
+    Shot shot;
+    shot.time = frameTime(i);
+    shot.pose = wallPoses[static_cast<size_t>(i)];
+    shot.poseAt = [this](double t) { return poseAt(t); };
+    return rig.render(projectorImage, shot, detail::mixSeed(seed * 0x100000001b3ULL + static_cast<uint64_t>(i)));
 }
 
 }  // namespace keystone::sim

@@ -3,6 +3,7 @@
 // (CONVENTIONS.md).
 #pragma once
 
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -16,6 +17,9 @@ struct ScenarioOptions {
     int frames = 60;            // 0: the scenario's own length
     double noiseSigma = 2.0;    // grey levels
     uint64_t seed = 1;
+    // Named effects and geometry knobs, "name[=value],..." (sim/effects.hpp):
+    // applied by makeScenario; empty: none.
+    std::string effects;
 };
 
 struct Scenario {
@@ -26,8 +30,22 @@ struct Scenario {
     int greenFramePx = 12;
     cv::Mat content;              // BGR8, content_width x content_height
     uint64_t seed = 1;
+    // The wall's pose at any time, seconds (motion blur and the rolling
+    // shutter sample it around each frame); empty: interpolated between
+    // wallPoses.
+    std::function<Pose(double)> trajectory;
+    // When each frame was captured (its middle row's mid-exposure, where its
+    // truth is), and the timestamp the camera reported for it; empty: frame
+    // i at i / frameRate for both. Dropped frames and timestamp jitter are
+    // set by setCaptureTiming.
+    std::vector<double> frameTimes;
+    std::vector<double> timestamps;
+    std::string effects;  // the effects applied, as given (written to scene.yml)
 
     int frameCount() const { return static_cast<int>(wallPoses.size()); }
+    double frameTime(int i) const;
+    double timestamp(int i) const;
+    Pose poseAt(double time) const;
     // Camera frame i, open loop: the projector shows the content unwarped
     // inside the green frame.
     cv::Mat renderFrame(int i) const;
@@ -39,9 +57,18 @@ struct Scenario {
 // Scenario names: "still" (fixed tilted wall), "sweep" (slow pan and tilt),
 // "distance" (moving towards and away from the wall), "tremor" (hand-held
 // 8-12 Hz tremor on a slow drift), "pan" (fast pans), "handheld" (all of the
-// above), "cylinder" and "heightfield" (non-planar walls, slow sweep).
+// above), "cylinder" and "heightfield" (non-planar walls, slow sweep),
+// "hold" (held towards the wall at 2 m, 15 degrees yaw, 5 pitch, with tremor
+// and a slow drift: the operating envelope's base, its distance and angles
+// set by the geometry knobs).
 // Throws std::invalid_argument for an unknown name.
 Scenario makeScenario(const std::string& name, const ScenarioOptions& options);
+
+// Frames captured at the frame rate's ticks, a `dropFraction` of the ticks
+// lost (the next frame is a later moment), and the reported timestamps off
+// by Gaussian jitter of `jitterMs`; the poses (the truth) follow the capture
+// times. Needs the scenario's trajectory.
+void setCaptureTiming(Scenario& scene, double dropFraction, double jitterMs, uint64_t seed);
 std::vector<std::string> scenarioNames();
 
 // Writes DIR/calibration.yml, DIR/scene.yml, DIR/frames/NNNNNN.png and

@@ -50,6 +50,9 @@ void writeSceneInfo(const Scenario& scenario, const fs::path& path) {
         if (!fsOut.isOpened()) throw std::runtime_error("Failed to open " + path.string() + " for writing");
         fsOut << "frame_rate" << scenario.frameRate << "green_frame_px" << scenario.greenFramePx;
         fsOut << "content_width" << scenario.content.cols << "content_height" << scenario.content.rows;
+        // Extra keys (ignored by readers of the contract): what was simulated.
+        fsOut << "effects" << scenario.effects;
+        fsOut << "exposure_ms" << scenario.rig.optics().exposureMs << "readout_ms" << scenario.rig.optics().readoutMs;
         fsOut.release();
     } catch (const cv::Exception& e) {
         throw std::runtime_error("Failed to write " + path.string() + ": " + e.what());
@@ -68,6 +71,8 @@ nlohmann::json truthLine(const Scenario& scenario, int i) {
     const vision::ProCamPair& pair = scenario.rig.pair();
     nlohmann::json line;
     line["frame"] = i;
+    line["time"] = scenario.frameTime(i);  // capture: the middle row's mid-exposure, where the truth is
+    line["timestamp"] = scenario.timestamp(i);  // what the camera reported
     line["wall_pose"] = {{"R", flatten(pose.R)}, {"t", flatten(pose.t)}};
     if (scenario.rig.surface().isPlanar()) {
         const vision::Plane plane = scenario.truthPlane(i);

@@ -33,6 +33,9 @@ public:
     // the surface's (x, y), which is all the simulation needs.
     cv::Vec3f albedo(double x, double y) const {
         const float grain = 1.0f + contrast_ * texture(x, y);
+        if (look_.greenPoster && x >= look_.posterRect[0] && y >= look_.posterRect[1] && x <= look_.posterRect[2] &&
+            y <= look_.posterRect[3])
+            return look_.posterAlbedo * grain;
         if (look_.doorEdge && x >= layout_.doorX) {
             if (x < layout_.doorX + layout_.casingWidth) return casing_ * grain;
             return door_ * grain;
@@ -50,6 +53,8 @@ public:
                                    0.08 * (x - layout_.frameLeft);
             return (y < horizon ? sky_ : ground_) * grain;
         }
+        if (look_.pattern != WallPattern::Plain)
+            return patternAlbedo(look_.pattern, x, y, grain, look_.seed) * look_.wallAlbedoScale;
         return paint_ * grain;
     }
 
