@@ -139,10 +139,12 @@ bool isGeometry(const std::string& name) {
     return false;
 }
 
-// The content painted green up to its edges: a broad band down the left, one
-// along the bottom, and a green ramp down the right.
-cv::Mat greenToTheEdge(const cv::Mat& content) {
-    cv::Mat out = content.clone();
+// The content stretched to fill the inside of the frame and painted green
+// up to its edges: a broad band down the left, one along the bottom, and a
+// green ramp down the right.
+cv::Mat greenToTheEdge(const cv::Mat& content, int width, int height) {
+    cv::Mat out;
+    cv::resize(content, out, cv::Size(width, height), 0, 0, cv::INTER_AREA);
     const int w = out.cols, h = out.rows;
     cv::rectangle(out, cv::Rect(0, 0, w / 12, h), cv::Scalar(20, 230, 20), cv::FILLED);
     cv::rectangle(out, cv::Rect(0, h - h / 10, w, h / 10), cv::Scalar(0, 190, 0), cv::FILLED);
@@ -275,7 +277,10 @@ void applyEffects(Scenario& scene, const std::vector<std::pair<std::string, std:
             else if (value == "wallpaper") look.pattern = WallPattern::Wallpaper;
             else throw std::invalid_argument("effect wall: expected plain, brick or wallpaper, got '" + value + "'");
         } else if (name == "poster") look.greenPoster = true;
-        else if (name == "green_content") scene.content = greenToTheEdge(scene.content);
+        else if (name == "green_content") {
+            const auto& p = scene.rig.pair().projector;
+            scene.content = greenToTheEdge(scene.content, p.width - 2 * scene.greenFramePx, p.height - 2 * scene.greenFramePx);
+        }
         else if (name == "hand") {
             look.hand.enabled = true;
             look.hand.speed = opt(1.2);

@@ -272,7 +272,11 @@ cv::Mat Rig::renderLinear(const cv::Mat& projectorImage, const Shot& shot) const
             m.tck = wall.R * look_.cardPose.t + wall.t;
             m.nk = Rck.col(2);
             m.dk = m.nk.dot(m.tck);
-            const cv::Vec3f w = dlpFieldWeights(optics_.dlp, t0, t1);
+            // The fields a row sees over its whole exposure: every moment of
+            // the row gets them (the sub-rays sample the moments at slightly
+            // different places, and per-moment fields would colour edges
+            // that the row as a whole sees evenly).
+            const cv::Vec3f w = dlpFieldWeights(optics_.dlp, rowTime - 0.5 * exposure, rowTime + 0.5 * exposure);
             m.mix = optics_.projectorLight.primaries * cv::Matx33f::diag(w);
         }
     }
@@ -325,7 +329,7 @@ cv::Mat Rig::renderLinear(const cv::Mat& projectorImage, const Shot& shot) const
             for (int p = 0; p < passes; ++p) {
                 const float* ray = pixelRays;
                 for (int k = 0; k < ss2; ++k, ray += 2) {
-                    const Moment& m = rowMoments[p * ss2 + k];
+                    const Moment& m = rowMoments[slots > 1 ? p * ss2 + k : 0];
                     const Eigen::Vector3d q(ray[0], ray[1], 1.0);
                     // Wall hit: depth z and wall-frame (x, y).
                     double z = 0, wx = 0, wy = 0;

@@ -28,7 +28,7 @@ TEST(Scenario, NamesAreKnownAndUnknownNamesThrow) {
     const auto names = scenarioNames();
     EXPECT_EQ(std::set<std::string>(names.begin(), names.end()),
               (std::set<std::string>{"still", "sweep", "distance", "tremor", "pan", "handheld", "cylinder",
-                                     "heightfield"}));
+                                     "heightfield", "hold"}));
     EXPECT_THROW(makeScenario("nope", {}), std::invalid_argument);
     ScenarioOptions bad;
     bad.frames = -1;
