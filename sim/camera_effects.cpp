@@ -30,6 +30,7 @@ struct Gains {
 
 Gains gainsFor(const cv::Mat& linear, const SensorModel& s, const DevelopInput& in) {
     Gains g;
+    g.exposure = s.exposureGain;
     detail::Random phases(in.sensorSeed ^ 0xae5eedULL);
     const double p1 = phases.uniform(0, kTwoPi), p2 = phases.uniform(0, kTwoPi), p3 = phases.uniform(0, kTwoPi),
                  p4 = phases.uniform(0, kTwoPi);
@@ -37,13 +38,13 @@ Gains gainsFor(const cv::Mat& linear, const SensorModel& s, const DevelopInput& 
     cv::Scalar mean;
     if (s.exposure == AutoControl::Chase || s.whiteBalance == AutoControl::Chase) mean = cv::mean(linear);
     if (s.exposure == AutoControl::Drift) {
-        g.exposure = 1 + s.exposureDrift * (0.6 * std::sin(kTwoPi * t / 6.1 + p1) + 0.4 * std::sin(kTwoPi * t / 2.3 + p2));
+        g.exposure *= 1 + s.exposureDrift * (0.6 * std::sin(kTwoPi * t / 6.1 + p1) + 0.4 * std::sin(kTwoPi * t / 2.3 + p2));
     } else if (s.exposure == AutoControl::Chase) {
         // The meter reads the luminance-weighted mean; the controller closes
         // 85% of the gap in log exposure (a real one takes a few frames; this
         // one answers within the frame, which is the harder case to track).
         const double meter = std::max(1e-4, 0.25 * mean[0] + 0.5 * mean[1] + 0.25 * mean[2]);
-        g.exposure = std::clamp(std::pow(s.exposureTarget / meter, 0.85), 0.2, 8.0);
+        g.exposure = std::clamp(std::pow(s.exposureTarget / (g.exposure * meter), 0.85), 0.2, 8.0) * g.exposure;
     }
     if (s.whiteBalance == AutoControl::Drift) {
         g.balance[0] = 1 + s.whiteBalanceDrift * std::sin(kTwoPi * t / 4.1 + p3);

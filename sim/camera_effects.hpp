@@ -31,6 +31,7 @@ enum class AutoControl {
 };
 
 struct SensorModel {
+    double exposureGain = 1;    // the exposure set (locked), relative to the rig's nominal
     double lensVignetting = 0;  // fraction of light lost at the image corners (1 - v r^2, r = 1 at a corner)
     AutoControl exposure = AutoControl::Locked;
     double exposureDrift = 0.15;   // amplitude of the drift, fraction
@@ -48,7 +49,7 @@ struct SensorModel {
 
     // Whether anything here differs from the plain gamma-and-noise camera.
     bool active() const {
-        return lensVignetting > 0 || exposure != AutoControl::Locked || whiteBalance != AutoControl::Locked || bayer ||
+        return exposureGain != 1 || lensVignetting > 0 || exposure != AutoControl::Locked || whiteBalance != AutoControl::Locked || bayer ||
                fullWellElectrons > 0 || blackLevel > 0 || hotPixelFraction > 0 || tone != ToneCurve::Gamma ||
                chroma != ChromaFormat::Full || jpegQuality > 0;
     }

@@ -63,7 +63,7 @@ const Known kKnown[] = {
     {"green_content", "green_content: content green up to the frame's inner edge"},
     {"hand", "hand[=M/S]: a hand crossing the picture, 0.5 m in front of the wall (default 1.2 m/s)"},
     {"wall_edge", "wall_edge[=X]: the wall ends at x = X m (default 0.55), a recess 0.7 m deeper beyond"},
-    {"ambient", "ambient=R: room light on the wall, R times the projector's full green"},
+    {"ambient", "ambient=R: room light on the wall, R times the projector's full green (the exposure set for it)"},
 };
 
 const std::map<std::string, std::string>& presets() {

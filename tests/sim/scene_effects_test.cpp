@@ -321,7 +321,21 @@ TEST(RoomEffects, FrameOverTheWallsEdge) {
 TEST(RoomEffects, DaylightBrighterThanTheProjector) {
     const Scenario s = makeScenario("still", small("ambient=2"));
     EXPECT_NEAR(s.rig.optics().ambient, 2 * s.rig.optics().projectorGain, 1e-12);
-    EXPECT_GT(cv::mean(s.renderFrame(0))[1], cv::mean(makeScenario("still", small()).renderFrame(0))[1] + 40);
+    // The exposure is set for the room: the wall outside the picture is
+    // brighter, the projected green's contrast against it lower.
+    const Scenario dim = makeScenario("still", small());
+    const auto& pp = s.rig.pair().projector;
+    const cv::Mat green(pp.height, pp.width, CV_8UC3, cv::Scalar(0, 255, 0));
+    const cv::Mat black(pp.height, pp.width, CV_8UC3, cv::Scalar::all(0));
+    const auto excess = [&](const Scenario& sc) {
+        const cv::Vec3b g = sc.rig.render(green, sc.wallPoses[0], 1).at<cv::Vec3b>(120, 160);
+        const cv::Vec3b b = sc.rig.render(black, sc.wallPoses[0], 1).at<cv::Vec3b>(120, 160);
+        return std::pair<double, double>(g[1] - b[1], b[1]);
+    };
+    const auto [brightExcess, brightWall] = excess(s);
+    const auto [dimExcess, dimWall] = excess(dim);
+    EXPECT_GT(brightWall, dimWall + 60);
+    EXPECT_LT(brightExcess, 0.6 * dimExcess);
 }
 
 TEST(GeometryKnobs, PairAndCalibrationFollowTheKnobs) {

@@ -7,6 +7,7 @@
 #include <stdexcept>
 #include <string>
 
+#include "sim/effects.hpp"
 #include "sim/scenario.hpp"
 #include "tools/keystone-tool/commands.hpp"
 
@@ -58,11 +59,12 @@ int runSim(int argc, char** argv) {
         if (arg == "--help" || arg == "-h") {
             std::printf(
                 "usage: keystone-tool sim --scenario NAME --out DIR [--size WxH] [--frames N] [--noise SIGMA] "
-                "[--seed N]\n       keystone-tool sim --list\n");
+                "[--seed N] [--effects LIST]\n       keystone-tool sim --list\neffects (LIST: name[=value],...):\n%s",
+                sim::effectsHelp().c_str());
             return 0;
         }
         if (arg != "--scenario" && arg != "--out" && arg != "--size" && arg != "--frames" && arg != "--noise" &&
-            arg != "--seed")
+            arg != "--seed" && arg != "--effects")
             throw std::invalid_argument("unknown argument '" + arg + "'");
         if (i + 1 >= argc) throw std::invalid_argument(arg + " needs a value");
         const std::string value = argv[++i];
@@ -70,6 +72,8 @@ int runSim(int argc, char** argv) {
             scenario = value;
         } else if (arg == "--out") {
             out = value;
+        } else if (arg == "--effects") {
+            options.effects = value;
         } else if (arg == "--size") {
             parseSize(value, &options.cameraWidth, &options.cameraHeight);
         } else if (arg == "--frames") {
@@ -93,9 +97,10 @@ int runSim(int argc, char** argv) {
     const sim::Scenario s = sim::makeScenario(scenario, options);
     sim::writeScene(s, out);
     const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-    std::printf("sim: wrote %d frames of '%s' (%dx%d, seed %llu, noise %g) to %s in %.2f s\n", s.frameCount(),
-                s.name.c_str(), options.cameraWidth, options.cameraHeight,
-                static_cast<unsigned long long>(options.seed), options.noiseSigma, out.c_str(), seconds);
+    std::printf("sim: wrote %d frames of '%s' (%dx%d, seed %llu, noise %g%s%s) to %s in %.2f s\n", s.frameCount(),
+                s.name.c_str(), s.rig.pair().camera.width, s.rig.pair().camera.height,
+                static_cast<unsigned long long>(options.seed), options.noiseSigma, options.effects.empty() ? "" : ", effects ",
+                options.effects.c_str(), out.c_str(), seconds);
     return 0;
 }
 
