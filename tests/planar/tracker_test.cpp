@@ -4,6 +4,8 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cstdio>
+#include <cstdlib>
 #include <numeric>
 #include <string>
 #include <tuple>
@@ -30,9 +32,32 @@ struct RunFigures {
     std::vector<kv::Plane> planes;  // per frame (empty plane when not tracking)
 };
 
+// The mutation check (tests/CMakeLists.txt, planar.mutation.*): with
+// KEYSTONE_TRACKER_MUTATION set, a part of the tracker is broken through its
+// configuration and the accuracy cases must fail. An unknown name exits 0,
+// which the mutation tests (WILL_FAIL) count as a failure of the check.
+void applyMutation(kv::TrackerConfig* cfg) {
+    const char* env = std::getenv("KEYSTONE_TRACKER_MUTATION");
+    if (!env || !*env) return;
+    const std::string m = env;
+    if (m == "refine-off") {
+        cfg->refine.iterations = 0;  // the filter's estimate drives the picture
+    } else if (m == "filter-frozen") {
+        cfg->filter.sigmaSlope = 0;  // the particles never move
+        cfg->filter.sigmaDepth = 0;
+        cfg->shiftFilterOntoRefinement = false;
+    } else if (m == "smoothing-off") {
+        cfg->smoothing.enabled = false;
+    } else {
+        std::fprintf(stderr, "unknown KEYSTONE_TRACKER_MUTATION '%s'\n", env);
+        std::exit(0);
+    }
+}
+
 RunFigures run(const ks::Scenario& scene, kv::FilterScalar scalar) {
     kv::TrackerConfig cfg = ks::trackerConfigFor(scene);
     cfg.scalar = scalar;
+    applyMutation(&cfg);
     kv::PlanarTracker tracker(scene.rig.pair(), cfg);
     RunFigures f;
     f.frames = scene.frameCount();

@@ -163,7 +163,13 @@ Evaluation evaluate(const Quad2& q, const cv::Mat& dilated, const cv::Mat& chrom
         for (int k = 0; k < n; ++k) {
             const Eigen::Vector2d p = a + (b - a) * ((k + 0.5) / n);
             on += at(dilated, p) != 0;
-            const int in = at(chroma, p - 2.0 * outward), out = at(chroma, p + 2.0 * outward);
+            // A thin band is a ridge whose centre line the Hough line may
+            // follow: green is taken as the most along the band's width
+            // inside, and compared with the wall just beyond the band.
+            const double across = std::min(2.0, cfg.bandPx);
+            const int in = std::max({at(chroma, p - 0.5 * outward), at(chroma, p - 0.5 * across * outward),
+                                     at(chroma, p - across * outward)});
+            const int out = at(chroma, p + std::max(2.0, 0.5 * cfg.bandPx + 1.5) * outward);
             green += in > out + 20;
         }
         const double overlap = static_cast<double>(on) / n, greenFraction = static_cast<double>(green) / n;

@@ -23,6 +23,9 @@ struct DetectorConfig {
     double minOverlap = 0.5;         // of each side covered by edge pixels
     double maxCentreOffset = 0.35;   // quad centre from image centre, fraction of the size
     double minGreenFraction = 0.6;   // of each side's points green inside, not outside
+    // The green band's expected width, edge-map px: green is looked for
+    // across it inside a side and beyond it outside.
+    double bandPx = 3.6;
     int houghThreshold = 25;
     int maxLines = 14;
 };

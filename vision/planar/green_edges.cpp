@@ -7,7 +7,7 @@ namespace keystone::vision {
 
 void GreenEdges::compute(const cv::Mat& bgr) {
     CV_Assert(bgr.type() == CV_8UC3);
-    const bool half = bgr.cols > config_.halfResolutionAbove;
+    const bool half = bgr.cols > config_.halfResolutionAbove && 0.5 * frameWidthPx_ >= config_.minFramePx;
     scale_ = half ? 0.5 : 1.0;
     const int w = half ? bgr.cols / 2 : bgr.cols, h = half ? bgr.rows / 2 : bgr.rows;
     chroma_.create(h, w, CV_8UC1);

@@ -10,10 +10,12 @@
 namespace keystone::vision {
 
 struct EdgeConfig {
-    // Work at half resolution above this camera width: the filter's edge
-    // test needs only a coarse map, the sub-pixel refinement reads the
-    // full-resolution frame.
+    // Work at half resolution above this camera width, when the green frame
+    // is still `minFramePx` wide there: the filter's edge test needs only a
+    // coarse map, the sub-pixel refinement reads the full-resolution frame,
+    // but a thin frame halved would merge into its neighbours or vanish.
     int halfResolutionAbove = 400;
+    double minFramePx = 3.0;
     double cannyLow = 30;
     double cannyHigh = 80;
     int dilateRadius = 1;  // tolerance of the filter's edge test, edge-map pixels
@@ -22,6 +24,11 @@ struct EdgeConfig {
 class GreenEdges {
 public:
     explicit GreenEdges(EdgeConfig config = {}) : config_(config) {}
+
+    // The green frame's expected width in camera pixels (from the
+    // calibration and the configured width); decides the resolution.
+    void setFrameWidth(double cameraPx) { frameWidthPx_ = cameraPx; }
+    double frameWidth() const { return frameWidthPx_; }
 
     // Computes chroma, edges and the dilated edges of a BGR8 frame.
     void compute(const cv::Mat& bgr);
@@ -38,6 +45,7 @@ public:
 private:
     EdgeConfig config_;
     double scale_ = 1.0;
+    double frameWidthPx_ = 1e9;
     cv::Mat chroma_, edges_, dilated_, kernel_;
 };
 

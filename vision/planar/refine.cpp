@@ -3,17 +3,34 @@
 #include <Eigen/Dense>
 #include <algorithm>
 #include <cmath>
+#include <limits>
 
 #include "vision/homography.hpp"
 
 namespace keystone::vision {
 
+namespace {
+
+constexpr double kStep = 0.5;     // profile sampling step along the normal, camera px
+constexpr double kPlateau = 3.0;  // how far past the edge to look for the two levels, camera px
+
+// Half the profile length in samples: the search range, the plateau past
+// it and, inward, room for a thin band and its inside level.
+int profileHalf(const RefineConfig& c, double searchPx) {
+    return static_cast<int>(std::ceil((searchPx + kPlateau + c.thinBandPx) / kStep));
+}
+
+}  // namespace
+
 EdgeRefiner::EdgeRefiner(const ProCamPair& pair, RefineConfig config) : pair_(pair), config_(config) {
     const double W = pair.projector.width, H = pair.projector.height;
     // Outer sides of the projector image (top, right, bottom, left) as lines
     // a u + b v + c = 0 in projector pixels.
-    sideLines_ = {Eigen::Vector3d(0, 1, 0.5), Eigen::Vector3d(1, 0, -(W - 0.5)), Eigen::Vector3d(0, 1, -(H - 0.5)),
-                  Eigen::Vector3d(1, 0, 0.5)};
+    const double g = 0.5 * config.greenFramePx;
+    sideLines_ = {Eigen::Vector3d(0, 1, 0.5),           Eigen::Vector3d(0, 1, 0.5 - g),
+                  Eigen::Vector3d(1, 0, -(W - 0.5)),    Eigen::Vector3d(1, 0, -(W - 0.5 - g)),
+                  Eigen::Vector3d(0, 1, -(H - 0.5)),    Eigen::Vector3d(0, 1, -(H - 0.5 - g)),
+                  Eigen::Vector3d(1, 0, 0.5),           Eigen::Vector3d(1, 0, 0.5 - g)};
     const Eigen::Vector2d corner[4] = {{-0.5, -0.5}, {W - 0.5, -0.5}, {W - 0.5, H - 0.5}, {-0.5, H - 0.5}};
     const Eigen::Vector2d outward[4] = {{0, -1}, {1, 0}, {0, 1}, {-1, 0}};
     const int n = config.pointsPerSide;
@@ -27,7 +44,14 @@ EdgeRefiner::EdgeRefiner(const ProCamPair& pair, RefineConfig config) : pair_(pa
         }
     }
     for (int v = 0; v < 256; ++v) linear_[v] = static_cast<float>(std::pow(v / 255.0, config.gamma));
-    observations_.reserve(samples_.size());
+    const size_t n4 = samples_.size();
+    for (auto* v : {&observations_, &kept_}) v->reserve(n4);
+    points_.reserve(n4);
+    for (auto* v : {&residual_, &absResidual_, &sorted_}) v->reserve(n4);
+    inView_.assign(4, 0);
+    const size_t longest = static_cast<size_t>(2 * profileHalf(config, std::max(config.searchPx, config.finalSearchPx)) + 1);
+    profile_.reserve(longest);
+    albedo_.reserve(longest);
 }
 
 Eigen::Vector2d EdgeRefiner::sample(const cv::Mat& bgr, double x, double y) const {
@@ -44,15 +68,88 @@ Eigen::Vector2d EdgeRefiner::sample(const cv::Mat& bgr, double x, double y) cons
            fy * ((1 - fx) * at(x0, y0 + 1) + fx * at(x0 + 1, y0 + 1));
 }
 
+bool EdgeRefiner::observeRidge(double bandPx, int half, double searchPx, double* crossing, int* line) const {
+    // Offsets along the outward normal from the predicted outer edge: index
+    // k is at (k - half) kStep px; the band is predicted over [-bandPx, 0].
+    const int last = 2 * half;
+    auto index = [&](double t) { return static_cast<int>(std::lround(t / kStep)) + half; };
+    const int from = std::max(1, index(-0.5 * bandPx - searchPx)), to = std::min(last - 1, index(-0.5 * bandPx + searchPx));
+    int peak = -1;
+    double hi = -1e9;
+    for (int k = from; k <= to; ++k) {
+        if (profile_[static_cast<size_t>(k)] > hi) {
+            hi = profile_[static_cast<size_t>(k)];
+            peak = k;
+        }
+    }
+    if (peak < 0) return false;
+    const double t = (peak - half) * kStep;
+    // The two base levels, 1.5-3 px beyond each predicted flank.
+    auto level = [&](double a, double b, double* lo, double* hiOut) {
+        int ka = std::clamp(index(std::min(a, b)), 0, last), kb = std::clamp(index(std::max(a, b)), 0, last);
+        double sum = 0, mn = 1e9, mx = -1e9;
+        for (int k = ka; k <= kb; ++k) {
+            const double v = profile_[static_cast<size_t>(k)];
+            sum += v;
+            mn = std::min(mn, v);
+            mx = std::max(mx, v);
+        }
+        *lo = mn;
+        *hiOut = mx;
+        return sum / (kb - ka + 1);
+    };
+    double outMin, outMax, inMin, inMax;
+    const double outside = level(t + 0.5 * bandPx + 1.5, t + 0.5 * bandPx + kPlateau, &outMin, &outMax);
+    const double inside = level(t - 0.5 * bandPx - 1.5, t - 0.5 * bandPx - kPlateau, &inMin, &inMax);
+    if (hi - outside < config_.minStep) return false;
+    if (outMax - outMin > config_.maxPlateauVariation * (hi - outside)) return false;
+    // The band is lit in G only: R + B under it is the wall's as outside.
+    const double albedoBand = albedo_[static_cast<size_t>(peak)];
+    double albedoOut = 0;
+    {
+        const int ka = std::clamp(index(t + 0.5 * bandPx + 1.5), 0, last), kb = std::clamp(index(t + 0.5 * bandPx + kPlateau), 0, last);
+        for (int k = ka; k <= kb; ++k) albedoOut += albedo_[static_cast<size_t>(k)];
+        albedoOut /= (kb - ka + 1);
+    }
+    if (std::abs(albedoBand - albedoOut) > config_.maxAlbedoChange * std::max(albedoBand, albedoOut)) return false;
+    // Each flank at half the height above its own base.
+    auto flank = [&](double base, int dir) {
+        const double mid = 0.5 * (hi + base);
+        for (int k = peak; k + dir >= 0 && k + dir <= last; k += dir) {
+            const double a = profile_[static_cast<size_t>(k)], b = profile_[static_cast<size_t>(k + dir)];
+            if (a >= mid && b < mid) return (k + dir * (a - mid) / (a - b)) - half;
+            if (std::abs(k - peak) * kStep > bandPx + 2.0) break;
+        }
+        return std::numeric_limits<double>::quiet_NaN();
+    };
+    const double outer = flank(outside, +1);
+    if (std::isnan(outer)) return false;
+    const double inner = hi - inside >= config_.minStep ? flank(inside, -1) : std::numeric_limits<double>::quiet_NaN();
+    if (!std::isnan(inner)) {
+        // The full width at half height of a blurred band is at least its
+        // width and grows with the blur; far wider is not this band.
+        const double width = (outer - inner) * kStep;
+        if (width < 0.5 * bandPx || width > bandPx + std::max(1.5, 0.5 * bandPx)) return false;
+        *crossing = 0.5 * (outer + inner);
+        *line = 1;
+    } else {
+        // Green content up to the band's inner edge: only the outer flank.
+        *crossing = outer;
+        *line = 0;
+    }
+    return true;
+}
+
 int EdgeRefiner::observe(const cv::Mat& bgr, const PlaneState& state, double searchPx) {
     observations_.clear();
+    std::fill(inView_.begin(), inView_.end(), 0);
     const Eigen::Matrix3d H = planeInducedHomography(pair_, state.toPlane());
     const auto& cam = pair_.camera;
-    constexpr double kStep = 0.5;
-    const double plateau = 3.0;  // how far past the edge to look for the two levels
-    const int half = static_cast<int>(std::ceil((searchPx + plateau) / kStep));
-    profile_.resize(static_cast<size_t>(2 * half + 1));
-    albedo_.resize(static_cast<size_t>(2 * half + 1));
+    const double plateau = kPlateau;
+    const int halfThin = profileHalf(config_, searchPx);
+    const int halfStep = static_cast<int>(std::ceil((searchPx + plateau) / kStep));
+    profile_.resize(static_cast<size_t>(2 * halfThin + 1));
+    albedo_.resize(static_cast<size_t>(2 * halfThin + 1));
     for (size_t s = 0; s < samples_.size(); ++s) {
         const auto& [xp, outward] = samples_[s];
         const Eigen::Vector2d c0 = cam.distort(applyHomography(H, xp));
@@ -61,6 +158,11 @@ int EdgeRefiner::observe(const cv::Mat& bgr, const PlaneState& state, double sea
         const double len = normal.norm();
         if (!(len > 1e-6)) continue;
         normal /= len;
+        // The band's width here, camera px, where the plane puts its inner edge.
+        const Eigen::Vector2d cIn = cam.distort(applyHomography(H, xp - config_.greenFramePx * outward));
+        const double bandPx = -(cIn - c0).dot(normal);
+        const bool thin = bandPx > 0 && bandPx < config_.thinBandPx;
+        const int half = thin ? halfThin : halfStep;
         bool inside = true;
         for (int k = -half; k <= half && inside; ++k) {
             const Eigen::Vector2d q = c0 + (k * kStep) * normal;
@@ -70,6 +172,15 @@ int EdgeRefiner::observe(const cv::Mat& bgr, const PlaneState& state, double sea
             albedo_[static_cast<size_t>(k + half)] = v.y();
         }
         if (!inside) continue;
+        ++inView_[static_cast<size_t>(sampleSide_[s])];
+        if (thin) {
+            double crossing = 0;
+            int line = 0;
+            if (!observeRidge(bandPx, half, searchPx, &crossing, &line)) continue;
+            const Eigen::Vector2d edge = c0 + (crossing * kStep) * normal;
+            observations_.push_back({cam.undistort(edge), sampleSide_[s], 2 * sampleSide_[s] + line});
+            continue;
+        }
         // Steepest drop from inside (green) to outside (wall) within the
         // search range.
         int best = -1;
@@ -132,7 +243,7 @@ int EdgeRefiner::observe(const cv::Mat& bgr, const PlaneState& state, double sea
         }
         if (std::isnan(crossing)) continue;
         const Eigen::Vector2d edge = c0 + (crossing * kStep) * normal;
-        observations_.push_back({cam.undistort(edge), sampleSide_[s]});
+        observations_.push_back({cam.undistort(edge), sampleSide_[s], 2 * sampleSide_[s]});
     }
     return static_cast<int>(observations_.size());
 }
@@ -146,16 +257,14 @@ void EdgeRefiner::rejectOffLine() {
     // four sides a little, here they stand out against their own side. The
     // consensus line comes from a search over point pairs at least a
     // quarter of the side apart, the inlier band from the consensus
-    // residuals' median absolute deviation.
-    std::vector<Observation> kept;
-    kept.reserve(observations_.size());
-    std::vector<Eigen::Vector2d> pts;
-    std::vector<double> absr;
-    for (int side = 0; side < 4; ++side) {
-        pts.clear();
+    // residuals' median absolute deviation. Outer-edge and band-centre
+    // points of a side lie on two parallel lines and are checked apart.
+    kept_.clear();
+    for (int line = 0; line < 8; ++line) {
+        points_.clear();
         for (const auto& o : observations_)
-            if (o.side == side) pts.push_back(o.point);
-        const size_t n = pts.size();
+            if (o.line == line) points_.push_back(o.point);
+        const size_t n = points_.size();
         if (n < 6) continue;
         const double band = 2 * config_.minOutlierCutPx;
         Eigen::Vector2d bestNormal = Eigen::Vector2d::UnitX();
@@ -165,12 +274,12 @@ void EdgeRefiner::rejectOffLine() {
         const size_t stride = std::max<size_t>(1, n / 24);
         for (size_t i = 0; i < n; i += stride) {
             for (size_t j = i + std::max<size_t>(1, n / 4); j < n; j += stride) {
-                const Eigen::Vector2d d = pts[j] - pts[i];
+                const Eigen::Vector2d d = points_[j] - points_[i];
                 if (d.norm() < 1e-9) continue;
                 const Eigen::Vector2d nrm = Eigen::Vector2d(-d.y(), d.x()).normalized();
-                const double off = nrm.dot(pts[i]);
+                const double off = nrm.dot(points_[i]);
                 double cost = 0;  // truncated quadratic (MSAC)
-                for (const auto& p : pts) {
+                for (const auto& p : points_) {
                     const double r = nrm.dot(p) - off;
                     cost += std::min(r * r, band * band);
                 }
@@ -181,66 +290,66 @@ void EdgeRefiner::rejectOffLine() {
                 }
             }
         }
-        absr.resize(n);
-        for (size_t i = 0; i < n; ++i) absr[i] = std::abs(bestNormal.dot(pts[i]) - bestOffset);
-        std::vector<double> sorted = absr;
-        std::nth_element(sorted.begin(), sorted.begin() + static_cast<std::ptrdiff_t>(n / 2), sorted.end());
-        const double cut = std::max(3 * 1.4826 * sorted[n / 2], config_.minOutlierCutPx);
+        absResidual_.resize(n);
+        for (size_t i = 0; i < n; ++i) absResidual_[i] = std::abs(bestNormal.dot(points_[i]) - bestOffset);
+        sorted_.assign(absResidual_.begin(), absResidual_.end());
+        std::nth_element(sorted_.begin(), sorted_.begin() + static_cast<std::ptrdiff_t>(n / 2), sorted_.end());
+        const double cut = std::max(3 * 1.4826 * sorted_[n / 2], config_.minOutlierCutPx);
         for (size_t i = 0; i < n; ++i)
-            if (absr[i] <= cut) kept.push_back({pts[i], side});
+            if (absResidual_[i] <= cut) kept_.push_back({points_[i], line / 2, line});
     }
-    observations_.swap(kept);
+    observations_.swap(kept_);
 }
 
-namespace {
-
-// Signed distance of each observation to the image of its side.
-void residuals(const ProCamPair& pair, const std::array<Eigen::Vector3d, 4>& sides, const PlaneState& s,
-               const std::vector<std::pair<Eigen::Vector2d, int>>& obs, Eigen::VectorXd* r) {
-    const Eigen::Matrix3d Hinv_t = planeInducedHomography(pair, s.toPlane()).inverse().transpose();
-    Eigen::Vector3d lines[4];
-    for (int i = 0; i < 4; ++i) {
-        lines[i] = Hinv_t * sides[static_cast<size_t>(i)];
-        lines[i] /= lines[i].head<2>().norm();
+void EdgeRefiner::imageLines(const PlaneState& s, std::array<Eigen::Vector3d, 8>* lines) const {
+    const Eigen::Matrix3d Hinv_t = planeInducedHomography(pair_, s.toPlane()).inverse().transpose();
+    for (size_t i = 0; i < 8; ++i) {
+        (*lines)[i] = Hinv_t * sideLines_[i];
+        (*lines)[i] /= (*lines)[i].head<2>().norm();
     }
-    r->resize(static_cast<Eigen::Index>(obs.size()));
-    for (size_t i = 0; i < obs.size(); ++i)
-        (*r)(static_cast<Eigen::Index>(i)) = lines[obs[i].second].dot(obs[i].first.homogeneous());
 }
 
-}  // namespace
+void EdgeRefiner::residuals(const PlaneState& s) {
+    std::array<Eigen::Vector3d, 8> lines;
+    imageLines(s, &lines);
+    residual_.resize(observations_.size());
+    for (size_t i = 0; i < observations_.size(); ++i)
+        residual_[i] = lines[static_cast<size_t>(observations_[i].line)].dot(observations_[i].point.homogeneous());
+}
 
 bool EdgeRefiner::fit(PlaneState* state, int iterations) {
     if (observations_.size() < 12) return false;
-    std::vector<std::pair<Eigen::Vector2d, int>> obs;
-    obs.reserve(observations_.size());
-    for (const auto& o : observations_) obs.emplace_back(o.point, o.side);
-    Eigen::VectorXd r, rp, rm;
-    Eigen::MatrixXd J(static_cast<Eigen::Index>(obs.size()), 3);
     PlaneState s = *state;
     for (int it = 0; it < iterations; ++it) {
-        residuals(pair_, sideLines_, s, obs, &r);
         // Central differences: three parameters, cheap, and exact enough
-        // for Gauss-Newton (the residuals are smooth in the state).
+        // for Gauss-Newton (the residuals are smooth in the state). The
+        // lines of the seven states are computed once; each observation's
+        // Jacobian row is formed on the fly, so nothing is stored per point.
         const double steps[3] = {1e-5, 1e-5, 1e-5 * s.w};
+        std::array<Eigen::Vector3d, 8> at, plus[3], minus[3];
+        imageLines(s, &at);
         for (int j = 0; j < 3; ++j) {
             PlaneState a = s, b = s;
             double* pa = j == 0 ? &a.p : j == 1 ? &a.q : &a.w;
             double* pb = j == 0 ? &b.p : j == 1 ? &b.q : &b.w;
             *pa += steps[j];
             *pb -= steps[j];
-            residuals(pair_, sideLines_, a, obs, &rp);
-            residuals(pair_, sideLines_, b, obs, &rm);
-            J.col(j) = (rp - rm) / (2 * steps[j]);
+            imageLines(a, &plus[j]);
+            imageLines(b, &minus[j]);
         }
         // Huber weights.
         Eigen::Matrix3d A = Eigen::Matrix3d::Zero();
         Eigen::Vector3d g = Eigen::Vector3d::Zero();
-        for (Eigen::Index i = 0; i < r.size(); ++i) {
-            const double a = std::abs(r(i));
+        for (const auto& o : observations_) {
+            const size_t l = static_cast<size_t>(o.line);
+            const Eigen::Vector3d x = o.point.homogeneous();
+            const double r = at[l].dot(x);
+            Eigen::Vector3d row;
+            for (int j = 0; j < 3; ++j) row(j) = (plus[j][l].dot(x) - minus[j][l].dot(x)) / (2 * steps[j]);
+            const double a = std::abs(r);
             const double w = a <= config_.huberPx ? 1.0 : config_.huberPx / a;
-            A += w * J.row(i).transpose() * J.row(i);
-            g += w * J.row(i).transpose() * r(i);
+            A.noalias() += w * row * row.transpose();
+            g.noalias() += (w * r) * row;
         }
         A.diagonal() *= 1.0 + 1e-9;
         const Eigen::Vector3d delta = A.ldlt().solve(-g);
@@ -268,33 +377,40 @@ RefineResult EdgeRefiner::refine(const cv::Mat& bgr, const PlaneState& initial) 
     // border, a green patch of content) still tilt the plane by degrees
     // while moving the corners by a tenth of a pixel. Drop every point
     // beyond three robust sigmas (MAD) of the fit and fit once more.
-    Eigen::VectorXd r;
-    std::vector<std::pair<Eigen::Vector2d, int>> obs;
-    for (const auto& o : observations_) obs.emplace_back(o.point, o.side);
-    residuals(pair_, sideLines_, s, obs, &r);
+    residuals(s);
+    if (residual_.empty()) return result;
     {
-        std::vector<double> absr(static_cast<size_t>(r.size()));
-        for (Eigen::Index i = 0; i < r.size(); ++i) absr[static_cast<size_t>(i)] = std::abs(r(i));
-        std::nth_element(absr.begin(), absr.begin() + static_cast<std::ptrdiff_t>(absr.size() / 2), absr.end());
-        const double sigma = 1.4826 * absr[absr.size() / 2];
+        sorted_.resize(residual_.size());
+        for (size_t i = 0; i < residual_.size(); ++i) sorted_[i] = std::abs(residual_[i]);
+        std::nth_element(sorted_.begin(), sorted_.begin() + static_cast<std::ptrdiff_t>(sorted_.size() / 2), sorted_.end());
+        const double sigma = 1.4826 * sorted_[sorted_.size() / 2];
         const double cut = std::max(3 * sigma, config_.minOutlierCutPx);
         size_t kept = 0;
         for (size_t i = 0; i < observations_.size(); ++i)
-            if (std::abs(r(static_cast<Eigen::Index>(i))) <= cut) observations_[kept++] = observations_[i];
+            if (std::abs(residual_[i]) <= cut) observations_[kept++] = observations_[i];
         observations_.resize(kept);
         if (!fit(&s, config_.iterations)) return result;
-        obs.clear();
-        for (const auto& o : observations_) obs.emplace_back(o.point, o.side);
-        residuals(pair_, sideLines_, s, obs, &r);
+        residuals(s);
     }
     double sum = 0;
-    for (Eigen::Index i = 0; i < r.size(); ++i) {
-        if (std::abs(r(i)) < 1.0) {
+    for (size_t i = 0; i < residual_.size(); ++i) {
+        if (std::abs(residual_[i]) < 1.0) {
             ++result.inliers;
-            sum += r(i) * r(i);
+            ++result.sideInliers[static_cast<size_t>(observations_[i].side)];
+            sum += residual_[i] * residual_[i];
         }
     }
-    result.points = static_cast<int>(obs.size());
+    const int perSide = config_.pointsPerSide;
+    result.minSideFraction = 1.0;
+    for (size_t side = 0; side < 4; ++side) {
+        // A side mostly off the camera's view does not count against the
+        // plane; one in view must be covered.
+        if (inView_[side] < perSide / 4) continue;
+        const double f = static_cast<double>(result.sideInliers[side]) / inView_[side];
+        result.minSideFraction = std::min(result.minSideFraction, f);
+        if (result.sideInliers[side] >= perSide / 4) ++result.sidesSeen;
+    }
+    result.points = static_cast<int>(observations_.size());
     result.rmsPx = result.inliers ? std::sqrt(sum / result.inliers) : 0;
     result.fraction = static_cast<double>(result.inliers) / static_cast<double>(samples_.size());
     result.state = s;

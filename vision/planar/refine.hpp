@@ -17,6 +17,20 @@
 // lies on the image of its side: the side of the projector image is a line
 // l_p, whose image in undistorted camera pixels is l_c = H_cam_proj^-T l_p,
 // and the residual is the point's signed distance to l_c.
+//
+// A thin frame (under `thinBandPx` camera pixels wide where the plane puts
+// it) is a ridge, not a step: its inner edge is within the blur of the
+// outer one, no plateau is flat and the halfway level of the attenuated
+// peak lies outside the edge. There both flanks are located at half the
+// height above their own base and the point is their midpoint, fitted to
+// the band's centre line (the projector line greenFramePx / 2 inside the
+// outer side): under symmetric blur that is unbiased whatever the width.
+// The band's measured width is checked against the calibration's
+// prediction, so a green line of another width (content, a poster) is not
+// taken for the frame.
+//
+// No heap allocation after construction: the buffers are sized for the
+// largest case up front.
 #pragma once
 
 #include <array>
@@ -39,6 +53,8 @@ struct RefineConfig {
     double huberPx = 0.4;
     double minOutlierCutPx = 0.15;  // the MAD outlier cut never goes below this
     int iterations = 6;
+    double greenFramePx = 12;    // width of the projected green band, projector px
+    double thinBandPx = 3.2;     // below this width in camera px the band is treated as a ridge
 };
 
 struct RefineResult {
@@ -48,6 +64,11 @@ struct RefineResult {
     int inliers = 0;      // within 1 px of the fit
     double rmsPx = 0;     // of the inliers
     double fraction = 0;  // inliers / points sampled
+    std::array<int, 4> sideInliers{};  // per side (top, right, bottom, left)
+    // The smallest of the per-side inlier fractions over the sides that
+    // were in view, and how many sides had at least a quarter of theirs.
+    double minSideFraction = 0;
+    int sidesSeen = 0;
 };
 
 class EdgeRefiner {
@@ -60,11 +81,19 @@ private:
     struct Observation {
         Eigen::Vector2d point;  // undistorted camera pixels
         int side;
+        int line;  // index into lines_: 2 side for the outer edge, 2 side + 1 for the band's centre
     };
 
     // Finds the edge along the predicted sides; returns the number found.
     int observe(const cv::Mat& bgr, const PlaneState& state, double searchPx);
     bool fit(PlaneState* state, int iterations);
+    // The observation's line in undistorted camera pixels for a state.
+    void imageLines(const PlaneState& s, std::array<Eigen::Vector3d, 8>* lines) const;
+    // Signed distance of each observation to its line, into residual_.
+    void residuals(const PlaneState& s);
+    // Thin-band point: returns false where no clean ridge of the predicted
+    // width is found.
+    bool observeRidge(double bandPx, int half, double searchPx, double* crossing, int* line) const;
     // Drops the points that do not lie on a straight line with the rest of
     // their side.
     void rejectOffLine();
@@ -74,12 +103,17 @@ private:
 
     ProCamPair pair_;
     RefineConfig config_;
-    std::array<Eigen::Vector3d, 4> sideLines_;  // projector image's outer sides, homogeneous lines
+    // Projector lines, homogeneous: for each side (top, right, bottom,
+    // left) the outer edge and the band's centre line.
+    std::array<Eigen::Vector3d, 8> sideLines_;
     std::vector<std::pair<Eigen::Vector2d, Eigen::Vector2d>> samples_;  // projector point, outward normal
     std::vector<int> sampleSide_;
-    std::vector<Observation> observations_;
+    std::vector<Observation> observations_, kept_;
+    std::vector<Eigen::Vector2d> points_;
     std::vector<double> profile_;
     std::vector<double> albedo_;
+    std::vector<double> residual_, absResidual_, sorted_;
+    std::vector<int> inView_;  // per side: samples whose profile was inside the image
     float linear_[256];
 };
 

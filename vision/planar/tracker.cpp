@@ -38,13 +38,34 @@ std::unique_ptr<FilterCore> makeFilterCore(const ProCamPair& pair, const Particl
     return std::make_unique<FilterCoreImpl<float>>(pair, config);
 }
 
+double expectedFrameWidthPx(const ProCamPair& pair, double greenFramePx) {
+    return greenFramePx * pair.camera.K(0, 0) / pair.projector.K(0, 0);
+}
+
+namespace {
+
+RefineConfig refineConfigFor(const TrackerConfig& c) {
+    RefineConfig r = c.refine;
+    r.greenFramePx = c.greenFramePx;
+    return r;
+}
+
+}  // namespace
+
 PlanarTracker::PlanarTracker(const ProCamPair& pair, const TrackerConfig& config)
     : pair_(pair),
       config_(config),
       edges_(config.edges),
       filter_(makeFilterCore(pair, config.filter, config.scalar)),
-      refiner_(pair, config.refine),
-      smoother_(config.smoothing) {}
+      refiner_(pair, refineConfigFor(config)),
+      smoother_(config.smoothing) {
+    edges_.setFrameWidth(expectedFrameWidthPx(pair, config.greenFramePx));
+}
+
+bool PlanarTracker::verified(const RefineResult& r) const {
+    return r.ok && r.fraction >= config_.minInlierFraction && r.sidesSeen >= config_.lockSides &&
+           r.minSideFraction >= config_.lockSideFraction && r.rmsPx <= config_.lockRmsPx;
+}
 
 void PlanarTracker::reset() {
     state_ = TrackState::Searching;
@@ -53,8 +74,10 @@ void PlanarTracker::reset() {
 }
 
 std::optional<PlaneState> PlanarTracker::search(const cv::Mat& bgr) {
+    DetectorConfig detector = config_.detector;
+    detector.bandPx = edges_.frameWidth() * edges_.scale();
     const auto detection =
-        detectGreenFrame(edges_.edges(), edges_.dilated(), edges_.chroma(), edges_.scale(), config_.detector);
+        detectGreenFrame(edges_.edges(), edges_.dilated(), edges_.chroma(), edges_.scale(), detector);
     if (!detection) return std::nullopt;
     // Initial plane from the detected corners by the 3D recovery of Part 3.
     const double W = pair_.projector.width, H = pair_.projector.height;
@@ -65,7 +88,7 @@ std::optional<PlaneState> PlanarTracker::search(const cv::Mat& bgr) {
     const Region3D region = recoverRegion(pair_, cam, proj);
     if (!(region.plane.n.z() > 0.2) || !(region.plane.d > 0)) return std::nullopt;
     const RefineResult refined = refiner_.refine(bgr, PlaneState::fromPlane(region.plane));
-    if (!refined.ok || refined.fraction < config_.minInlierFraction) return std::nullopt;
+    if (!verified(refined)) return std::nullopt;
     return refined.state;
 }
 
@@ -101,14 +124,17 @@ TrackResult PlanarTracker::process(const cv::Mat& bgr, double timestamp) {
         const PlaneState estimate = filter_->estimate();
         filter_->resample();
         const RefineResult refined = refiner_.refine(bgr, estimate);
-        const bool good = refined.ok && refined.fraction >= config_.minInlierFraction;
+        const bool good = refined.ok && refined.fraction >= config_.minInlierFraction &&
+                          refined.minSideFraction >= config_.trackSideFraction;
         out.filterScore = score.best;
         if (good) {
             // The refinement is a far sharper measurement than the edge-hit
             // likelihood: move the cloud onto it, keeping its spread.
-            filter_->shift({refined.state.p - estimate.p, refined.state.q - estimate.q, refined.state.w - estimate.w});
+            if (config_.shiftFilterOntoRefinement)
+                filter_->shift({refined.state.p - estimate.p, refined.state.q - estimate.q, refined.state.w - estimate.w});
             out.edgePoints = refined.points;
             out.residualPx = refined.rmsPx;
+            out.sidesSeen = refined.sidesSeen;
         }
         if (!good || score.best < config_.lossScore) ++badFrames_;
         else badFrames_ = 0;

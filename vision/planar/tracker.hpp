@@ -38,7 +38,26 @@ struct TrackerConfig {
     double lossScore = 0.3;
     double minInlierFraction = 0.3;
     int lossFrames = 3;
+    // A candidate drives the picture only when the refinement found the
+    // band the calibration predicts on at least `lockSides` sides, each
+    // side in view covered on `lockSideFraction` of its points, and fits
+    // them within `lockRmsPx`: one plane through four (or, with a corner off
+    // the view, three) sides. While tracking a frame whose sides fall under
+    // `trackSideFraction` counts as bad.
+    int lockSides = 3;
+    double lockSideFraction = 0.5;
+    double lockRmsPx = 0.5;
+    double trackSideFraction = 0.25;
+    // Move the particle cloud onto each frame's refined plane (off only to
+    // check that the tests notice a filter that does not follow).
+    bool shiftFilterOntoRefinement = true;
 };
+
+// The green frame's expected width in camera pixels: greenFramePx scaled by
+// the ratio of the camera's focal length to the projector's (camera and
+// projector are a few centimetres apart, so their distances to the wall
+// nearly cancel).
+double expectedFrameWidthPx(const ProCamPair& pair, double greenFramePx);
 
 struct TrackResult {
     TrackState state = TrackState::Searching;
@@ -48,6 +67,7 @@ struct TrackResult {
     double filterScore = 0;
     int edgePoints = 0;
     double residualPx = 0;
+    int sidesSeen = 0;               // sides the refinement found the band on
 };
 
 // The filter core behind a scalar-independent face.
@@ -79,6 +99,8 @@ public:
 
 private:
     std::optional<PlaneState> search(const cv::Mat& bgr);
+    // The checks a refined plane passes before it may drive the picture.
+    bool verified(const RefineResult& r) const;
     void finish(const PlaneState& s, double timestamp, TrackResult* out);
 
     ProCamPair pair_;
