@@ -18,6 +18,7 @@ const Command kCommands[] = {
     {"sim", keystone::tool::runSim, "sim --scenario NAME --out DIR [--size WxH] [--frames N] [--noise S] [--seed N]"},
     {"demo", keystone::tool::runDemo, "demo [--out DIR] [--scenario NAME] [--frames N]: closed loop on the simulated rig"},
     {"evaluate", keystone::tool::runEvaluate, "evaluate --scene DIR --trace FILE [--skip N] [--per-frame]: a trace against the scene's truth.jsonl"},
+    {"detect-checkerboard", keystone::tool::runDetectCheckerboard, "detect-checkerboard IMAGE --inner COLSxROWS [--json] [--draw OUT.png]"},
     {"warp", keystone::tool::runWarp, "warp --in IMG (--homography h0,...,h8 --size WxH | --map MAP.yml) [--renderer gl|cpu] (--out OUT.png | --bench N [--json])"},
 };
 

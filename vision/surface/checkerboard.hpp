@@ -42,12 +42,13 @@ struct CheckerboardDetection {
 
 struct CheckerboardOptions {
     // Ring test: radii of the rings around a candidate pixel, camera px.
-    // Several radii make the test hold for squares from ~8 px to ~80 px.
+    // Three radii (min, between, max), two of which must pass: the test holds
+    // for squares from ~8 px and for corners blurred by several px.
     int minRadius = 3;
-    int maxRadius = 6;
+    int maxRadius = 8;
     // Smallest contrast (grey levels) between the bright and dark sectors of
-    // a corner, relative to the local range; below it the ring is noise.
-    double minContrast = 12;
+    // a corner's rings; below it the ring is noise.
+    double minContrast = 5;
     // Sub-pixel refinement: half-size of the window, px (0: from the local
     // square size).
     int refineHalfWindow = 0;

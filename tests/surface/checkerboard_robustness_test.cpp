@@ -1,0 +1,132 @@
+// Bad input gives found: false with a reason, never a wrong grid; the hard
+// cases where OpenCV's two detectors fail; OpenCV's sample photographs.
+#include <gtest/gtest.h>
+
+#include <opencv2/calib3d.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "sim/random.hpp"
+#include "tests/surface/checkerboard_test_support.hpp"
+
+namespace keystone::test {
+namespace {
+
+using vision::surface::detectCheckerboard;
+using vision::surface::makeCheckerboardPattern;
+
+const sim::CheckerboardCapture& planarCapture() {
+    static const sim::CheckerboardCapture capture(sim::checkerboardHardCase("window").scene);
+    return capture;
+}
+
+TEST(CheckerboardBadInput, EmptyImage) {
+    const auto d = detectCheckerboard(cv::Mat(), {9, 6});
+    EXPECT_FALSE(d.found);
+    EXPECT_EQ(d.reason, "empty image");
+}
+
+TEST(CheckerboardBadInput, BadInnerSizeAndImageType) {
+    EXPECT_FALSE(detectCheckerboard(cv::Mat(100, 100, CV_8UC1, cv::Scalar(0)), {1, 6}).found);
+    EXPECT_FALSE(detectCheckerboard(cv::Mat(100, 100, CV_32FC1, cv::Scalar(0)), {9, 6}).found);
+}
+
+TEST(CheckerboardBadInput, FewerCornersThanAskedOrMore) {
+    const RenderedBoard board = renderBoard(planarCapture(), {14, 9});
+    ASSERT_TRUE(detectCheckerboard(board.image, {14, 9}).found);
+    for (const cv::Size asked : {cv::Size(15, 9), cv::Size(14, 10), cv::Size(16, 11), cv::Size(13, 9), cv::Size(14, 8)}) {
+        const auto d = detectCheckerboard(board.image, asked);
+        EXPECT_FALSE(d.found) << asked;
+        EXPECT_FALSE(d.reason.empty());
+    }
+}
+
+TEST(CheckerboardBadInput, TwoBoardsInView) {
+    // Two projectors side by side, each showing a 9x6 board.
+    sim::CaptureScene scene = sim::checkerboardHardCase("window").scene;
+    scene.projectors.clear();
+    for (const double x : {-0.55, 0.55})
+        scene.projectors.push_back(sim::aimedProjector(scene, {1024, 768}, Eigen::Vector3d(x * 0.3, -0.12, 0.05),
+                                                       Eigen::Vector3d(x, 0, 0), 2.6));
+    const sim::CheckerboardCapture capture(scene);
+    const auto pattern = makeCheckerboardPattern({1024, 768}, {9, 6});
+    const cv::Mat both = capture.render({pattern.image, pattern.image}, 3);
+    const auto d = detectCheckerboard(both, {9, 6});
+    EXPECT_FALSE(d.found);
+    EXPECT_FALSE(d.reason.empty());
+    // Either board alone is found.
+    const cv::Mat one = capture.render({pattern.image, cv::Mat()}, 3);
+    EXPECT_TRUE(detectCheckerboard(one, {9, 6}).found) << detectCheckerboard(one, {9, 6}).reason;
+}
+
+TEST(CheckerboardBadInput, NoiseAndBlank) {
+    cv::Mat noise(768, 1024, CV_8UC1);
+    sim::detail::Random rng(11);
+    for (int y = 0; y < noise.rows; ++y)
+        for (int x = 0; x < noise.cols; ++x) noise.at<uchar>(y, x) = static_cast<uchar>(rng.uniform(0, 255.99));
+    EXPECT_FALSE(detectCheckerboard(noise, {9, 6}).found);
+    cv::Mat smooth;
+    cv::GaussianBlur(noise, smooth, {}, 2.0);
+    EXPECT_FALSE(detectCheckerboard(smooth, {9, 6}).found);
+    EXPECT_FALSE(detectCheckerboard(cv::Mat(480, 640, CV_8UC3, cv::Scalar::all(128)), {9, 6}).found);
+}
+
+// OpenCV's detectors on the hard cases where they fail; ours finds them.
+bool opencvClassicFinds(const cv::Mat& image, cv::Size inner) {
+    std::vector<cv::Point2f> c;
+    return cv::findChessboardCorners(image, inner, c, cv::CALIB_CB_ADAPTIVE_THRESH | cv::CALIB_CB_NORMALIZE_IMAGE);
+}
+bool opencvSbFinds(const cv::Mat& image, cv::Size inner) {
+    std::vector<cv::Point2f> c;
+    return cv::findChessboardCornersSB(image, inner, c);
+}
+
+// The dim projection in a bright room defeats OpenCV's sector-based
+// detector (findChessboardCornersSB) at every board size; ours finds it.
+TEST(CheckerboardOpenCv, DimProjectionDefeatsOpenCvSbButNotOurs) {
+    const sim::CheckerboardCapture capture(sim::checkerboardHardCase("dim").scene);
+    const cv::Size inner(14, 9);
+    const RenderedBoard board = renderBoard(capture, inner);
+    cv::Mat gray;
+    cv::cvtColor(board.image, gray, cv::COLOR_BGR2GRAY);
+    EXPECT_FALSE(opencvSbFinds(gray, inner));
+    const auto d = detectCheckerboard(board.image, inner);
+    ASSERT_TRUE(d.found) << d.reason;
+    const Comparison cmp = compare(d.corners, board.truth);
+    EXPECT_TRUE(cmp.labelsRight);
+    EXPECT_LE(cmp.rms, 0.15);
+    // OpenCV's classic detector finds this board; its corners, refined by
+    // cornerSubPix, for comparison.
+    std::vector<cv::Point2f> c;
+    EXPECT_TRUE(opencvClassicFinds(gray, inner));
+}
+
+TEST(CheckerboardPhotos, OpenCvSamplePhotosFoundWithinOpenCvsCorners) {
+    const auto photos = opencvSamplePhotos();
+    if (photos.empty()) GTEST_SKIP() << "opencv-doc's sample photographs are not installed";
+    const cv::Size inner(9, 6);
+    for (const auto& path : photos) {
+        const cv::Mat image = cv::imread(path.string(), cv::IMREAD_GRAYSCALE);
+        ASSERT_FALSE(image.empty()) << path;
+        const auto d = detectCheckerboard(image, inner);
+        ASSERT_TRUE(d.found) << path << ": " << d.reason;
+        std::vector<cv::Point2f> ref;
+        ASSERT_TRUE(cv::findChessboardCorners(image, inner, ref, cv::CALIB_CB_ADAPTIVE_THRESH | cv::CALIB_CB_NORMALIZE_IMAGE));
+        cv::cornerSubPix(image, ref, {11, 11}, {-1, -1}, {cv::TermCriteria::EPS + cv::TermCriteria::COUNT, 30, 0.01});
+        // OpenCV starts its order at either end of the board; compare each
+        // reference corner with the nearest of ours.
+        double sum = 0;
+        for (const auto& r : ref) {
+            double best = 1e9;
+            for (const auto& c : d.corners) best = std::min(best, cv::norm(cv::Point2d(r) - c));
+            sum += best;
+        }
+        const double mean = sum / static_cast<double>(ref.size());
+        EXPECT_LE(mean, 0.2) << path;
+        // Ours is row-major from the top-left as the camera sees it.
+        EXPECT_LT(d.corners.front().x + d.corners.front().y, d.corners.back().x + d.corners.back().y) << path;
+    }
+}
+
+}  // namespace
+}  // namespace keystone::test

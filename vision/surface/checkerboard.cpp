@@ -1,0 +1,350 @@
+// The checkerboard pattern and the detector's orchestration: candidates,
+// grid, labels, orientation, completion of missed corners, refinement.
+#include "vision/surface/checkerboard.hpp"
+
+#include <algorithm>
+#include <climits>
+#include <iterator>
+#include <cmath>
+#include <map>
+#include <opencv2/imgproc.hpp>
+#include <stdexcept>
+
+#include "vision/surface/checkerboard_detail.hpp"
+
+namespace keystone::vision::surface {
+
+CheckerboardPattern makeCheckerboardPattern(cv::Size projector, cv::Size inner, double margin) {
+    if (projector.width <= 0 || projector.height <= 0) throw std::invalid_argument("checkerboard pattern: projector size must be positive");
+    if (inner.width < 2 || inner.height < 2) throw std::invalid_argument("checkerboard pattern: at least 2x2 inner corners");
+    if (!(margin >= 0 && margin < 0.5)) throw std::invalid_argument("checkerboard pattern: margin must be in [0, 0.5)");
+    const int cols = inner.width + 1, rows = inner.height + 1;
+    const double usableW = projector.width * (1 - 2 * margin), usableH = projector.height * (1 - 2 * margin);
+    const int side = static_cast<int>(std::floor(std::min(usableW / cols, usableH / rows)));
+    if (side < 2) throw std::invalid_argument("checkerboard pattern: squares smaller than 2 px");
+    const int left = (projector.width - side * cols) / 2, top = (projector.height - side * rows) / 2;
+
+    CheckerboardPattern p;
+    p.inner = inner;
+    p.squarePx = side;
+    // Pixel x covers [x - 0.5, x + 0.5]: the board spans [left - 0.5, left + cols * side - 0.5].
+    p.board = cv::Rect2d(left - 0.5, top - 0.5, side * cols, side * rows);
+    p.image = cv::Mat(projector, CV_8UC3, cv::Scalar::all(255));
+    for (int j = 0; j < rows; ++j)
+        for (int i = 0; i < cols; ++i)
+            if ((i + j) % 2 == 0)
+                p.image(cv::Rect(left + i * side, top + j * side, side, side)).setTo(cv::Scalar::all(0));
+    for (int j = 1; j <= inner.height; ++j)
+        for (int i = 1; i <= inner.width; ++i) p.corners.emplace_back(left + i * side - 0.5, top + j * side - 0.5);
+    return p;
+}
+
+namespace {
+
+using detail::Candidate;
+
+struct Grid {
+    std::map<std::pair<int, int>, cv::Point2d> at;  // lattice label -> position
+    int iMin = INT_MAX, iMax = INT_MIN, jMin = INT_MAX, jMax = INT_MIN;
+
+    bool has(int i, int j) const { return at.count({i, j}) != 0; }
+    cv::Point2d get(int i, int j) const { return at.at({i, j}); }
+    int width() const { return iMax - iMin + 1; }
+    int height() const { return jMax - jMin + 1; }
+};
+
+void updateExtent(Grid& g) {
+    g.iMin = g.jMin = INT_MAX;
+    g.iMax = g.jMax = INT_MIN;
+    for (const auto& [key, p] : g.at) {
+        g.iMin = std::min(g.iMin, key.first);
+        g.iMax = std::max(g.iMax, key.first);
+        g.jMin = std::min(g.jMin, key.second);
+        g.jMax = std::max(g.jMax, key.second);
+    }
+}
+
+// Outer rows and columns holding less than a third of their length are
+// stray candidates that joined the grid (a corner-like spot just outside
+// the board), not the board's own border: they are cut.
+void trimStrays(Grid& g) {
+    for (bool cut = true; cut && g.at.size() > 4;) {
+        cut = false;
+        updateExtent(g);
+        const auto count = [&](bool column, int k) {
+            int n = 0;
+            for (const auto& [key, p] : g.at) n += (column ? key.first : key.second) == k;
+            return n;
+        };
+        const struct { bool column; int k; int length; } sides[4] = {
+            {true, g.iMin, g.height()}, {true, g.iMax, g.height()}, {false, g.jMin, g.width()}, {false, g.jMax, g.width()}};
+        for (const auto& s : sides) {
+            if (3 * count(s.column, s.k) >= s.length) continue;
+            for (auto it = g.at.begin(); it != g.at.end();)
+                it = (s.column ? it->first.first : it->first.second) == s.k ? g.at.erase(it) : std::next(it);
+            cut = true;
+            break;
+        }
+    }
+    updateExtent(g);
+}
+
+Grid toGrid(const std::vector<Candidate>& c, const detail::Labelling& l) {
+    Grid g;
+    for (size_t k = 0; k < c.size(); ++k) {
+        const cv::Point q = l.label[k];
+        if (q.x != INT_MIN) g.at[{q.x, q.y}] = c[k].p;
+    }
+    trimStrays(g);
+    return g;
+}
+
+// Predicted position of a missing lattice point from its labelled neighbours.
+bool predict(const Grid& g, int i, int j, cv::Point2d& out) {
+    cv::Point2d sum(0, 0);
+    int n = 0;
+    const int dirs[4][2] = {{1, 0}, {-1, 0}, {0, 1}, {0, -1}};
+    for (const auto& d : dirs) {
+        if (g.has(i + d[0], j + d[1]) && g.has(i + 2 * d[0], j + 2 * d[1])) {
+            sum += 2 * g.get(i + d[0], j + d[1]) - g.get(i + 2 * d[0], j + 2 * d[1]);
+            ++n;
+        }
+    }
+    for (const int di : {-1, 1})
+        for (const int dj : {-1, 1})
+            if (g.has(i + di, j) && g.has(i, j + dj) && g.has(i + di, j + dj)) {
+                sum += g.get(i + di, j) + g.get(i, j + dj) - g.get(i + di, j + dj);
+                ++n;
+            }
+    if (n == 0) return false;
+    out = sum / n;
+    return true;
+}
+
+// Spacing to the nearest lattice neighbour.
+double spacing(const Grid& g, int i, int j) {
+    const cv::Point2d p = g.get(i, j);
+    double s = 1e9;
+    const int dirs[4][2] = {{1, 0}, {-1, 0}, {0, 1}, {0, -1}};
+    for (const auto& d : dirs)
+        if (g.has(i + d[0], j + d[1])) s = std::min(s, cv::norm(g.get(i + d[0], j + d[1]) - p));
+    return s;
+}
+
+// Each inner point of the grid lies near the middle of its neighbours: a
+// wrong label or a stray candidate breaks that.
+bool consistent(const Grid& g) {
+    for (const auto& [key, p] : g.at) {
+        const auto [i, j] = key;
+        for (const auto& d : {std::make_pair(1, 0), std::make_pair(0, 1)}) {
+            if (!g.has(i - d.first, j - d.second) || !g.has(i + d.first, j + d.second)) continue;
+            const cv::Point2d a = g.get(i - d.first, j - d.second), b = g.get(i + d.first, j + d.second);
+            const cv::Point2d mid = 0.5 * (a + b);
+            const double la = cv::norm(p - a), lb = cv::norm(b - p);
+            if (cv::norm(p - mid) > 0.25 * cv::norm(b - a) || la > 1.8 * lb || lb > 1.8 * la) return false;
+        }
+    }
+    return true;
+}
+
+}  // namespace
+
+CheckerboardDetection detectCheckerboard(const cv::Mat& image, cv::Size inner, const CheckerboardOptions& options) {
+    CheckerboardDetection out;
+    if (image.empty()) {
+        out.reason = "empty image";
+        return out;
+    }
+    if (image.depth() != CV_8U || (image.channels() != 1 && image.channels() != 3)) {
+        out.reason = "image must be 8-bit grey or BGR";
+        return out;
+    }
+    if (inner.width < 2 || inner.height < 2) {
+        out.reason = "the board needs at least 2x2 inner corners";
+        return out;
+    }
+    const int total = inner.width * inner.height;
+    cv::Mat gray;
+    if (image.channels() == 3)
+        cv::cvtColor(image, gray, cv::COLOR_BGR2GRAY);
+    else
+        gray = image;
+    const int border = std::clamp(options.maxRadius, 1, 15) + 2;
+    if (gray.cols < 4 * border || gray.rows < 4 * border) {
+        out.reason = "image too small";
+        return out;
+    }
+    cv::Mat smooth;
+    cv::GaussianBlur(gray, smooth, cv::Size(3, 3), 0.8);
+
+    std::vector<Candidate> candidates = detail::findCandidates(smooth, options);
+    for (const auto& c : candidates) out.candidates.push_back(c.p);
+    if (static_cast<int>(candidates.size()) < total * 3 / 4) {
+        out.reason = "found " + std::to_string(candidates.size()) + " corner candidates, too few for the " +
+                     std::to_string(total) + " asked";
+        return out;
+    }
+    const auto edges = detail::gridEdges(smooth, candidates, options);
+    out.edges = edges;
+
+    // Every grid component; the board is the one of the asked size.
+    std::vector<bool> taken(candidates.size(), false);
+    std::vector<Grid> grids;
+    for (int k = 0; k < 16; ++k) {
+        const detail::Labelling l = detail::growGrid(candidates, edges, taken);
+        if (l.count < 4) break;
+        grids.push_back(toGrid(candidates, l));
+    }
+    const auto fits = [&](const Grid& g) {
+        return (g.width() == inner.width && g.height() == inner.height) ||
+               (g.width() == inner.height && g.height() == inner.width);
+    };
+    int board = -1, others = 0;
+    for (size_t k = 0; k < grids.size(); ++k) {
+        const Grid& g = grids[k];
+        if (fits(g) && static_cast<int>(g.at.size()) >= total * 3 / 4) {
+            if (board >= 0) {
+                out.reason = "two boards of the asked size in view";
+                return out;
+            }
+            board = static_cast<int>(k);
+        } else if (static_cast<int>(g.at.size()) >= std::max(6, total / 4)) {
+            ++others;
+        }
+    }
+    if (board < 0) {
+        int largest = -1;
+        for (size_t k = 0; k < grids.size(); ++k)
+            if (largest < 0 || grids[k].at.size() > grids[static_cast<size_t>(largest)].at.size()) largest = static_cast<int>(k);
+        out.reason = largest < 0 ? "no grid of corners found"
+                                 : "the largest grid found is " + std::to_string(grids[static_cast<size_t>(largest)].width()) + "x" +
+                                       std::to_string(grids[static_cast<size_t>(largest)].height()) + ", not " +
+                                       std::to_string(inner.width) + "x" + std::to_string(inner.height);
+        return out;
+    }
+    if (others > 0) {
+        out.reason = "another grid of corners in view besides the board";
+        return out;
+    }
+    Grid g = grids[static_cast<size_t>(board)];
+    if (!consistent(g)) {
+        out.reason = "the grid of corners is not regular";
+        return out;
+    }
+
+    // Refinement, then the corners the candidates missed: predicted from
+    // their labelled neighbours, refined, and confirmed by the ring test.
+    cv::Mat f, gx, gy;
+    smooth.convertTo(f, CV_32F);
+    {
+        // Shading (the surface's incidence, vignetting, daylight) varies
+        // slowly against the squares; the local bright and dark envelopes
+        // over about one square remove it, so it does not pull the corners.
+        std::vector<double> sp;
+        for (const auto& [key, p] : g.at) sp.push_back(spacing(g, key.first, key.second));
+        std::nth_element(sp.begin(), sp.begin() + static_cast<ptrdiff_t>(sp.size() / 2), sp.end());
+        const int k = std::max(3, static_cast<int>(std::lround(sp[sp.size() / 2])) | 1);
+        cv::Mat hi, lo;
+        const cv::Mat kernel = cv::getStructuringElement(cv::MORPH_RECT, {k, k});
+        cv::dilate(smooth, hi, kernel);
+        cv::erode(smooth, lo, kernel);
+        cv::Mat hif, lof;
+        hi.convertTo(hif, CV_32F);
+        lo.convertTo(lof, CV_32F);
+        cv::blur(hif, hif, {k, k});
+        cv::blur(lof, lof, {k, k});
+        cv::Mat range = cv::max(hif - lof, 1.0f);
+        f = 255.0f * (f - lof) / range;
+    }
+    cv::Sobel(f, gx, CV_32F, 1, 0, 3);
+    cv::Sobel(f, gy, CV_32F, 0, 1, 3);
+    const auto window = [&](double s) {
+        return options.refineHalfWindow > 0 ? options.refineHalfWindow
+                                            : std::clamp(static_cast<int>(std::lround(0.3 * s)), 2, 12);
+    };
+    Grid refined = g;
+    for (auto& [key, p] : refined.at) {
+        cv::Point2d q = p;
+        if (detail::refineCorner(gx, gy, window(spacing(g, key.first, key.second)), q)) p = q;
+    }
+    g = refined;
+    for (int pass = 0; pass < 3 && static_cast<int>(g.at.size()) < total; ++pass) {
+        for (int j = g.jMin; j <= g.jMax; ++j)
+            for (int i = g.iMin; i <= g.iMax; ++i) {
+                if (g.has(i, j)) continue;
+                cv::Point2d q;
+                if (!predict(g, i, j, q)) continue;
+                const int xi = static_cast<int>(std::lround(q.x)), yi = static_cast<int>(std::lround(q.y));
+                if (xi < border || yi < border || xi >= gray.cols - border || yi >= gray.rows - border) continue;
+                g.at[{i, j}] = q;
+                const int half = window(spacing(g, i, j));
+                if (!detail::refineCorner(gx, gy, half, q) || cv::norm(q - g.at[{i, j}]) > 0.5 * half) {
+                    g.at.erase({i, j});
+                    continue;
+                }
+                bool ring = false;
+                for (int dy = -1; dy <= 1 && !ring; ++dy)
+                    for (int dx = -1; dx <= 1 && !ring; ++dx)
+                        ring = detail::ringTest(smooth, static_cast<int>(std::lround(q.x)) + dx,
+                                                static_cast<int>(std::lround(q.y)) + dy, options) > 0;
+                if (ring)
+                    g.at[{i, j}] = q;
+                else
+                    g.at.erase({i, j});
+            }
+    }
+    if (static_cast<int>(g.at.size()) != total) {
+        out.reason = "found " + std::to_string(g.at.size()) + " of the " + std::to_string(total) + " corners";
+        return out;
+    }
+    if (!consistent(g)) {
+        out.reason = "the grid of corners is not regular";
+        return out;
+    }
+
+    // Orientation: of the lattice's eight symmetries, those that give
+    // inner.width columns, keep the image's handedness and put the first
+    // corner at the top-left (columns running right, rows down).
+    cv::Point2d Ex(0, 0), Ey(0, 0);
+    for (const auto& [key, p] : g.at) {
+        if (g.has(key.first + 1, key.second)) Ex += g.get(key.first + 1, key.second) - p;
+        if (g.has(key.first, key.second + 1)) Ey += g.get(key.first, key.second + 1) - p;
+    }
+    Ex *= 1.0 / cv::norm(Ex);
+    Ey *= 1.0 / cv::norm(Ey);
+    double bestScore = -1e9;
+    bool bestSwap = false;
+    int bestSx = 1, bestSy = 1;
+    for (const bool swap : {false, true}) {
+        if ((swap ? g.height() : g.width()) != inner.width) continue;
+        for (const int sx : {1, -1})
+            for (const int sy : {1, -1}) {
+                const cv::Point2d colDir = sx * (swap ? Ey : Ex), rowDir = sy * (swap ? Ex : Ey);
+                if (colDir.cross(rowDir) <= 0) continue;
+                const double score = colDir.x + rowDir.y;
+                if (score > bestScore) {
+                    bestScore = score;
+                    bestSwap = swap;
+                    bestSx = sx;
+                    bestSy = sy;
+                }
+            }
+    }
+    if (bestScore < -1e8) {
+        out.reason = "no orientation of the grid fits";
+        return out;
+    }
+    out.corners.resize(static_cast<size_t>(total));
+    for (const auto& [key, p] : g.at) {
+        const int a = bestSwap ? key.second : key.first, b = bestSwap ? key.first : key.second;
+        const int aMin = bestSwap ? g.jMin : g.iMin, aMax = bestSwap ? g.jMax : g.iMax;
+        const int bMin = bestSwap ? g.iMin : g.jMin, bMax = bestSwap ? g.iMax : g.jMax;
+        const int col = bestSx > 0 ? a - aMin : aMax - a;
+        const int row = bestSy > 0 ? b - bMin : bMax - b;
+        out.corners[static_cast<size_t>(row * inner.width + col)] = p;
+    }
+    out.found = true;
+    return out;
+}
+
+}  // namespace keystone::vision::surface
