@@ -95,8 +95,18 @@ Grid toGrid(const std::vector<Candidate>& c, const detail::Labelling& l) {
         const cv::Point q = l.label[k];
         if (q.x != INT_MIN) g.at[{q.x, q.y}] = c[k].p;
     }
-    trimStrays(g);
-    return g;
+    // A corner of the board is the corner of at least one complete quad; a
+    // stray candidate hanging on by an edge or two is not.
+    Grid quads = g;
+    for (const auto& [key, p] : g.at) {
+        const auto [i, j] = key;
+        bool inQuad = false;
+        for (const int di : {-1, 1})
+            for (const int dj : {-1, 1}) inQuad = inQuad || (g.has(i + di, j) && g.has(i, j + dj) && g.has(i + di, j + dj));
+        if (!inQuad) quads.at.erase(key);
+    }
+    trimStrays(quads);
+    return quads;
 }
 
 // Predicted position of a missing lattice point from its labelled neighbours.

@@ -93,7 +93,9 @@ std::vector<std::pair<int, int>> gridEdges(const cv::Mat& smooth, const std::vec
     for (const auto& [a, b] : sided) {
         const double l = length(a, b);
         const double m = std::min(med[static_cast<size_t>(a)], med[static_cast<size_t>(b)]);
-        if (l <= options.maxEdgeRatio * m && l >= m / options.maxEdgeRatio) out.emplace_back(a, b);
+        // Short edges are kept further: perspective foreshortens one
+        // direction of the grid against the other.
+        if (l <= options.maxEdgeRatio * m && l >= m / (1.6 * options.maxEdgeRatio)) out.emplace_back(a, b);
     }
     return out;
 }
