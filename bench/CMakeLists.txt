@@ -4,6 +4,8 @@ file(GLOB KEYSTONE_BENCH_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*
 if(KEYSTONE_BENCH_SOURCES)
   add_executable(keystone-bench ${KEYSTONE_BENCH_SOURCES})
   target_link_libraries(keystone-bench PRIVATE keystone_sim keystone_vision benchmark::benchmark benchmark::benchmark_main)
+  # recorder_bench.cpp: what recording costs the daemon's frame path.
+  target_link_libraries(keystone-bench PRIVATE keystone_daemon)
   if(TARGET keystone_gl)
     target_link_libraries(keystone-bench PRIVATE keystone_gl)
   endif()
