@@ -501,12 +501,27 @@ void Daemon::reload() {
         next.stateDirectory != config_.stateDirectory || next.socketPath != config_.socketPath;
     if (restartNeeded) logLine("reload: camera, display, content size, tracker, state and socket settings take effect on restart");
     if (next.content != config_.content) {
-        try {
-            content_ = std::make_unique<Content>(next.content, config_.contentWidth, config_.contentHeight);
-            saveState();
-        } catch (const std::exception& e) {
-            logLine(std::string("reload: content: ") + e.what());
-        }
+        // Opened on the worker, like a content command.
+        worker_->post(
+            [this, spec = next.content, w = config_.contentWidth, h = config_.contentHeight]() -> Worker::Completion {
+                std::shared_ptr<Content> made;
+                std::string error;
+                try {
+                    made = std::make_shared<Content>(spec, w, h);
+                } catch (const std::exception& e) {
+                    error = e.what();
+                }
+                return [this, made, error] {
+                    if (!made) {
+                        logLine("reload: content: " + error);
+                        return;
+                    }
+                    content_ = made;
+                    contentName_.clear();
+                    saveState();
+                };
+            },
+            /*reserved=*/true);
     }
     config_.content = next.content;
     config_.controlGroup = next.controlGroup;

@@ -5,6 +5,7 @@
 #include <fcntl.h>
 #include <grp.h>
 #include <gtest/gtest.h>
+#include <signal.h>
 #include <sys/resource.h>
 #include <sys/socket.h>
 #include <sys/stat.h>
@@ -358,6 +359,32 @@ TEST_F(ClientFiles, APassedDirectoryIsWrittenAndNothingOutsideIt) {
         if (std::find(before.begin(), before.end(), p) == before.end() && p.rfind(mine + "/", 0) != 0)
             added.push_back(p);
     EXPECT_TRUE(added.empty()) << added.front();
+}
+
+}  // namespace
+}  // namespace keystone::daemon
+
+namespace keystone::daemon {
+namespace {
+
+// SIGHUP's new content is opened on the worker and then shown.
+TEST(ControlSocket, ReloadedContentIsShown) {
+    TempDir dir;
+    const std::string conf = simConf(dir.path(), "");
+    DaemonProcess d(dir.path(), conf);
+    ASSERT_TRUE(d.waitReady(30)) << d.log();
+    std::ifstream in(conf);
+    std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    const std::string from = "pattern = \"checkerboard\"";
+    ASSERT_NE(text.find(from), std::string::npos);
+    text.replace(text.find(from), from.size(), "pattern = \"grid\"");
+    std::ofstream(conf) << text;
+    ::kill(d.pid(), SIGHUP);
+    std::string value;
+    for (const double end = deadline(10); value != "grid" && monotonicSeconds() < end; ::usleep(50000))
+        value = status(d)["content"].value("value", "");
+    EXPECT_EQ(value, "grid") << d.log();
+    EXPECT_EQ(d.terminate(20), 0) << d.log();
 }
 
 }  // namespace

@@ -107,6 +107,35 @@ TEST(Recorder, FramesAreDroppedNotWaitedForAndStopReportsAfterTheSync) {
     EXPECT_FALSE(std::filesystem::exists(dir.path() + "/frames/000003.png"));
 }
 
+// A frame that cannot be written (here: its directory is gone) stops the
+// recording through the error callback, and stop() reports the error
+// rather than success.
+TEST(Recorder, AFailedWriteIsReportedByStop) {
+    testing::TempDir dir;
+    const std::string rec = dir.path() + "/rec";
+    std::filesystem::create_directory(rec);
+    EventLoop loop;
+    Worker worker(loop, 16);
+    auto fd = std::make_shared<drivers::UniqueFd>(::open(rec.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC));
+    std::string why;
+    Recorder recorder(worker, fd, rec, 3, [&](const std::string& w) { why = w; });
+    std::filesystem::remove_all(rec);
+    recorder.addFrame(cv::Mat(48, 64, CV_8UC3, cv::Scalar(1, 2, 3)));
+    std::optional<std::string> stopError;
+    uint64_t frames = 99;
+    recorder.stop([&](uint64_t n, const std::optional<std::string>& e) {
+        frames = n;
+        stopError = e;
+        loop.exit(0);
+    });
+    Source timeout = loop.addTimer(loop.now() + 20000000, [&](uint64_t) { loop.exit(1); });
+    EXPECT_EQ(loop.run(), 0);
+    EXPECT_EQ(frames, 0u);
+    ASSERT_TRUE(stopError.has_value());
+    EXPECT_NE(stopError->find("000000.png"), std::string::npos) << *stopError;
+    EXPECT_TRUE(why.empty()) << "stopped already: no second stop asked for";
+}
+
 TEST(Snapshot, AFailureHalfWayLeavesThePreviousSetWhole) {
     testing::TempDir dir;
     drivers::UniqueFd fd(::open(dir.path().c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC));
