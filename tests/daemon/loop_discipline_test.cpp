@@ -83,11 +83,17 @@ protected:
     }
     // Everyone else's `status` while one client sends `burst` in one write.
     // The gate: what the burst adds to another client's round trip is
-    // under 50 ms. The loop's own work (a frame of the rig, which takes
-    // from 2 ms on an idle machine to a few hundred on a loaded 2-core
-    // one) is what a round trip costs anyway, so it is measured first,
-    // on the same daemon, and the medians compared; the worst is held to a
-    // second (a synchronous loop took 9 s for 200 snapshots).
+    // under 50 ms. The loop's own work is what a round trip costs anyway:
+    // a request that arrives during a frame of the rig waits for it (2 ms
+    // on an idle machine, up to 150 ms on a loaded 2-core one), so round
+    // trips come in two kinds, at once or after a frame. The frame's share
+    // is measured first, on the same daemon, as the 90th percentile
+    // without the burst; the worker encoding snapshots meanwhile takes CPU
+    // the loop would have had where there is none to spare, hence the
+    // factor 2. The median with the burst is held to twice that plus 50 ms
+    // and the worst to a second: a loop that handles the burst itself
+    // keeps `status` waiting for all of it (2.4 s for 100 pause/resume
+    // pairs, 9.3 s for 200 snapshots).
     void expectPromptWhile(const std::string& burst) {
         std::vector<double> quiet = statusLatencies(daemon_->socket(), 1.5);
         Client flood(daemon_->socket());
@@ -97,8 +103,10 @@ protected:
         ASSERT_GE(busy.size(), 3u);
         std::sort(quiet.begin(), quiet.end());
         std::sort(busy.begin(), busy.end());
-        EXPECT_LT(median(busy), median(quiet) + 50 * patience())
-            << "median of " << busy.size() << " round trips (" << median(quiet) << " ms without the burst)";
+        const double frameShare = quiet[quiet.size() * 9 / 10];
+        EXPECT_LT(median(busy), 2 * frameShare + 50 * patience())
+            << "median of " << busy.size() << " round trips (90th percentile " << frameShare
+            << " ms without the burst)";
         EXPECT_LT(busy.back(), 1000 * patience()) << "worst of " << busy.size() << " round trips";
         std::string line;
         EXPECT_TRUE(flood.readLine(&line, 10)) << "the flooding client is answered too";
