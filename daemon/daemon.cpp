@@ -652,12 +652,27 @@ void Daemon::reload() {
         if (!applied) next.frameRate = config_.frameRate;
     }
     if (next.content != config_.content) {
-        try {
-            content_ = std::make_unique<Content>(next.content, config_.contentWidth, config_.contentHeight);
-            saveState();
-        } catch (const std::exception& e) {
-            logLine(std::string("reload: content: ") + e.what());
-        }
+        // Opened on the worker, like a content command.
+        worker_->post(
+            [this, spec = next.content, w = config_.contentWidth, h = config_.contentHeight]() -> Worker::Completion {
+                std::shared_ptr<Content> made;
+                std::string error;
+                try {
+                    made = std::make_shared<Content>(spec, w, h);
+                } catch (const std::exception& e) {
+                    error = e.what();
+                }
+                return [this, made, error] {
+                    if (!made) {
+                        logLine("reload: content: " + error);
+                        return;
+                    }
+                    content_ = made;
+                    contentName_.clear();
+                    saveState();
+                };
+            },
+            /*reserved=*/true);
     }
     config_.content = next.content;
     config_.controlGroup = next.controlGroup;
