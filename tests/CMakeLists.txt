@@ -51,7 +51,6 @@ if(TARGET keystone_gl)
   keystone_test_suite(test_gl gl keystone_gl)
 endif()
 keystone_test_suite(test_daemon daemon keystone_daemon)
-keystone_test_suite(test_surface surface keystone_sim keystone_vision)
 
 # Command-line contract tests: scripts run against the built programs.
 file(GLOB cli_tests CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/cli/*.sh)

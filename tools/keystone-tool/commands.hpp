@@ -8,6 +8,7 @@ int runSim(int argc, char** argv);
 int runDemo(int argc, char** argv);
 int runEvaluate(int argc, char** argv);
 int runWarp(int argc, char** argv);
+int runFitSurface(int argc, char** argv);
 int runDetectCheckerboard(int argc, char** argv);
 
 }  // namespace keystone::tool

@@ -20,6 +20,7 @@ const Command kCommands[] = {
     {"evaluate", keystone::tool::runEvaluate, "evaluate --scene DIR --trace FILE [--skip N] [--per-frame]: a trace against the scene's truth.jsonl"},
     {"detect-checkerboard", keystone::tool::runDetectCheckerboard, "detect-checkerboard IMAGE --inner COLSxROWS [--json] [--draw OUT.png]"},
     {"warp", keystone::tool::runWarp, "warp --in IMG (--homography h0,...,h8 --size WxH | --map MAP.yml) [--renderer gl|cpu] (--out OUT.png | --bench N [--json])"},
+    {"fit-surface", keystone::tool::runFitSurface, "fit-surface --capture IMG --inner COLSxROWS --proj-corners FILE.json --projector WxH --content WxH --out MAP.yml [--draw OUT.png]"},
 };
 
 void usage(FILE* out) {
