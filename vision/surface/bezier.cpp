@@ -407,14 +407,14 @@ BezierFit fitRationalBezierAuto(const std::vector<Eigen::Vector2d>& source, cons
     checkInput(source, target, layout);
     // Every layout up to maxCells (each a linear solve past the single
     // patch), judged by the residual at the points it was not fitted to:
-    // fitted to every other correspondence, measured at the rest, so that
+    // fitted to two correspondences in three, measured at the third, so that
     // more cells win only where they follow the surface, not the detector's
     // noise. The fewest cells within minGain of the lowest held-out RMS (or
     // under the target) are then fitted to all the points.
     std::vector<Eigen::Vector2d> fitS, fitT, heldS, heldT;
     for (size_t k = 0; k < source.size(); ++k) {
-        (k % 2 ? heldS : fitS).push_back(source[k]);
-        (k % 2 ? heldT : fitT).push_back(target[k]);
+        (k % 3 == 1 ? heldS : fitS).push_back(source[k]);
+        (k % 3 == 1 ? heldT : fitT).push_back(target[k]);
     }
     const auto heldOutRms = [&](const RationalBezierMap& map) {
         double sum = 0;

@@ -107,8 +107,8 @@ BezierFit fitRationalBezier(const std::vector<Eigen::Vector2d>& source, const st
                             const BezierLayout& layout, const BezierFitOptions& options = {});
 
 // Tries one patch, then 2x2, 3x3, ... cells over the bounding box of the
-// source points, each fitted to every other correspondence and measured at
-// the others, and keeps the fewest cells that meet the options' RMS or come
+// source points, each fitted to two correspondences in three and measured
+// at the third, and keeps the fewest cells that meet the options' RMS or come
 // within minGain of the best layout's held-out residual (the piecewise fit,
 // chosen by the residual), fitted to all the points.
 BezierFit fitRationalBezierAuto(const std::vector<Eigen::Vector2d>& source, const std::vector<Eigen::Vector2d>& target,
