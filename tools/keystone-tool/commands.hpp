@@ -9,6 +9,7 @@ int runDemo(int argc, char** argv);
 int runEvaluate(int argc, char** argv);
 int runWarp(int argc, char** argv);
 int runEnvelope(int argc, char** argv);
+int runFitSurface(int argc, char** argv);
 int runDetectCheckerboard(int argc, char** argv);
 
 }  // namespace keystone::tool
