@@ -2,13 +2,13 @@
 // images, one core: the simulated hard cases at 1024x768 (boards 14x9,
 // 19x13, 28x21) and OpenCV's own sample photographs (9x6), when installed.
 // Each benchmark iteration detects every image of its set once; the
-// counters give the median time per image, how many were found, and the
+// counters give the median CPU time per image (ms), how many were found, and the
 // accuracy (RMS against the simulator's truth; for the photographs the mean
 // distance to OpenCV's classic corners refined by cornerSubPix 11x11).
 #include <benchmark/benchmark.h>
 
 #include <algorithm>
-#include <chrono>
+#include <ctime>
 #include <cmath>
 #include <filesystem>
 #include <opencv2/calib3d.hpp>
@@ -101,6 +101,14 @@ double error(const Image& im, const std::vector<cv::Point2d>& found, bool ordere
     return ordered ? std::sqrt(sum / static_cast<double>(found.size())) : sum / static_cast<double>(found.size());
 }
 
+// This thread's CPU time: the machine is shared, so wall time per image
+// would count other processes' time too.
+double threadCpuMs() {
+    timespec ts{};
+    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+    return 1e3 * static_cast<double>(ts.tv_sec) + 1e-6 * static_cast<double>(ts.tv_nsec);
+}
+
 enum class Detector { Ours, Classic, Sb };
 
 void run(benchmark::State& state, Detector which) {
@@ -119,7 +127,7 @@ void run(benchmark::State& state, Detector which) {
         for (const Image& im : images) {
             std::vector<cv::Point2d> corners;
             bool ok = false;
-            const auto t0 = std::chrono::steady_clock::now();
+            const double t0 = threadCpuMs();
             if (which == Detector::Ours) {
                 const auto d = kvs::detectCheckerboard(im.gray, im.inner);
                 ok = d.found;
@@ -129,7 +137,7 @@ void run(benchmark::State& state, Detector which) {
                 ok = which == Detector::Classic ? classic(im.gray, im.inner, c) : cv::findChessboardCornersSB(im.gray, im.inner, c);
                 for (const auto& p : c) corners.emplace_back(p);
             }
-            ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+            ms.push_back(threadCpuMs() - t0);
             if (!first) continue;
             found += ok;
             if (ok) {
@@ -176,4 +184,4 @@ void BM_CheckerboardOurs28x21(benchmark::State& state) {
 BENCHMARK(BM_CheckerboardOurs)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond)->Iterations(3);
 BENCHMARK(BM_CheckerboardOpenCvClassic)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond)->Iterations(3);
 BENCHMARK(BM_CheckerboardOpenCvSB)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond)->Iterations(1);
-BENCHMARK(BM_CheckerboardOurs28x21)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_CheckerboardOurs28x21)->Unit(benchmark::kMillisecond)->MeasureProcessCPUTime();

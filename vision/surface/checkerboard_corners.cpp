@@ -109,11 +109,13 @@ double ringTest(const cv::Mat& smooth, int x, int y, const CheckerboardOptions& 
     const std::array<int, 3> radii{rmin, (rmin + rmax + 1) / 2, rmax};
     int passed = 0;
     double contrast = 0;
-    for (const int r : radii) {
-        const double c = ringContrast(smooth, x, y, r, o.minContrast);
+    for (size_t k = 0; k < radii.size(); ++k) {
+        const double c = ringContrast(smooth, x, y, radii[k], o.minContrast);
         if (c > 0) {
             ++passed;
             contrast += c;
+        } else if (static_cast<int>(k + 1) - passed >= 2) {
+            return 0;  // two rings failed: the third cannot save it
         }
     }
     return passed >= 2 ? contrast / passed : 0;
