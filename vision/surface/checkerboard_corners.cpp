@@ -161,21 +161,25 @@ std::vector<Candidate> findCandidates(const cv::Mat& smooth, const CheckerboardO
         const float* d = dilated.ptr<float>(y);
         for (int x = 1; x < f.cols - 1; ++x) {
             if (!(r[x] > kSeed) || r[x] < d[x]) continue;
-            // Ring test on the full-resolution pixels around the seed.
+            // Ring test on the full-resolution pixels around the seed: the
+            // four nearest first (a weak seed none of them confirms is dropped),
+            // then the ring of twelve around them until two have passed.
+            static constexpr int kOrder[16][2] = {{0, 0}, {1, 0}, {0, 1}, {1, 1}, {-1, 0}, {2, 0}, {-1, 1}, {2, 1},
+                                                  {0, -1}, {1, -1}, {0, 2}, {1, 2}, {-1, -1}, {2, -1}, {-1, 2}, {2, 2}};
             const int fx = 2 * x, fy = 2 * y;
             double sx = 0, sy = 0, sc = 0;
             int passed = 0;
-            for (int j = -1; j <= 2; ++j)
-                for (int i = -1; i <= 2; ++i) {
-                    const int px = fx + i, py = fy + j;
-                    if (px < margin || py < margin || px >= smooth.cols - margin || py >= smooth.rows - margin) continue;
-                    const double c = ringTest(smooth, px, py, o);
-                    if (c <= 0) continue;
-                    sx += px;
-                    sy += py;
-                    sc += c;
-                    ++passed;
-                }
+            for (int k = 0; k < 16 && passed < 2; ++k) {
+                if (k == 4 && passed == 0 && r[x] < 5 * kSeed) break;
+                const int px = fx + kOrder[k][0], py = fy + kOrder[k][1];
+                if (px < margin || py < margin || px >= smooth.cols - margin || py >= smooth.rows - margin) continue;
+                const double c = ringTest(smooth, px, py, o);
+                if (c <= 0) continue;
+                sx += px;
+                sy += py;
+                sc += c;
+                ++passed;
+            }
             if (passed >= 2) raw.push_back({cv::Point2d(sx / passed, sy / passed), sc / passed});
         }
     }
