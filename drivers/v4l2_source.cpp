@@ -96,10 +96,10 @@ void V4l2Source::negotiate(const V4l2Options& options) {
     if (fourcc_ == 0)
         throw std::runtime_error(device_ + ": offers none of YUYV, NV12, GREY, MJPEG (pixel_format " +
                                  options.pixelFormat + ")");
-    requestRate(options.frameRate, false);
+    requestRate(options.frameRate);
 }
 
-bool V4l2Source::requestRate(double rate, bool streaming) {
+bool V4l2Source::requestRate(double rate) {
     // The rate is a wish: the driver picks the nearest it has, and one
     // without S_PARM keeps its own. What it set is read back, because that
     // is the rate frames arrive at and recordings are labelled with.
@@ -111,8 +111,9 @@ bool V4l2Source::requestRate(double rate, bool streaming) {
         parm.parm.capture.timeperframe.numerator = 1000;
         parm.parm.capture.timeperframe.denominator = static_cast<uint32_t>(std::lround(rate * 1000));
         taken = xioctl(fd_.get(), VIDIOC_S_PARM, &parm) == 0;
-        if (!taken && !(streaming && errno == EBUSY) && errno != ENOTTY && errno != EINVAL)
-            fail("set the frame rate of", errno);
+        // EBUSY while streaming: a restart applies it. Only a vanished
+        // device is an error here.
+        if (!taken && errno == ENODEV) fail("set the frame rate of", errno);
     }
     v4l2_streamparm now{};
     now.type = V4L2_BUF_TYPE_VIDEO_CAPTURE;
@@ -122,7 +123,7 @@ bool V4l2Source::requestRate(double rate, bool streaming) {
     return taken;
 }
 
-bool V4l2Source::setFrameRate(double rate) { return requestRate(rate, streaming_); }
+bool V4l2Source::setFrameRate(double rate) { return requestRate(rate); }
 
 nlohmann::json V4l2Source::report() const {
     nlohmann::json j = settings_ ? settings_->report() : nlohmann::json::object();

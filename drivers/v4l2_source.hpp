@@ -66,7 +66,7 @@ public:
 private:
     struct Mapping;
     void negotiate(const V4l2Options& options);
-    bool requestRate(double rate, bool streaming);
+    bool requestRate(double rate);
     void startStreaming(int count);
     [[noreturn]] void fail(const char* what, int err) const;
 

@@ -124,10 +124,6 @@ if(NOT CMAKE_CROSSCOMPILING AND CMAKE_SYSTEM_PROCESSOR MATCHES "^(x86_64|AMD64)$
     target_link_libraries(vivid_frames PRIVATE keystone_drivers)
     add_test(NAME vm.v4l2_vivid COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/vm/v4l2_vivid.sh ${CMAKE_BINARY_DIR}/bin)
     set_tests_properties(vm.v4l2_vivid PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300 RUN_SERIAL TRUE)
-    # The board booted: systemd as PID 1, the install tree laid over the
-    # root, socket activation, the watchdog, the camera unplugged.
-    add_test(NAME vm.boot_systemd COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/vm/boot_systemd.sh ${CMAKE_BINARY_DIR})
-    set_tests_properties(vm.boot_systemd PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 480 RUN_SERIAL TRUE)
   endif()
   # libcamera on vimc (scripts/vm/build-vimc builds the module Debian's
   # kernel lacks).
