@@ -9,5 +9,6 @@ int runDemo(int argc, char** argv);
 int runEvaluate(int argc, char** argv);
 int runWarp(int argc, char** argv);
 int runDetectCheckerboard(int argc, char** argv);
+int runCalibrateCamera(int argc, char** argv);
 
 }  // namespace keystone::tool

@@ -19,6 +19,7 @@ const Command kCommands[] = {
     {"demo", keystone::tool::runDemo, "demo [--out DIR] [--scenario NAME] [--frames N]: closed loop on the simulated rig"},
     {"evaluate", keystone::tool::runEvaluate, "evaluate --scene DIR --trace FILE [--skip N] [--per-frame]: a trace against the scene's truth.jsonl"},
     {"detect-checkerboard", keystone::tool::runDetectCheckerboard, "detect-checkerboard IMAGE --inner COLSxROWS [--json] [--draw OUT.png]"},
+    {"calibrate-camera", keystone::tool::runCalibrateCamera, "calibrate-camera IMAGE... --inner COLSxROWS --square METRES --out FILE.yml [--json]"},
     {"warp", keystone::tool::runWarp, "warp --in IMG (--homography h0,...,h8 --size WxH | --map MAP.yml) [--renderer gl|cpu] (--out OUT.png | --bench N [--json])"},
 };
 
