@@ -50,13 +50,15 @@ Solve solve(const std::vector<const CalibrationView*>& views, cv::Size imageSize
 
 }  // namespace
 
-std::optional<BoardCorners> findBoardCorners(const cv::Mat& image, cv::Size inner) {
-    const auto d = surface::detectCheckerboard(image, inner);
-    if (d.found) {
-        BoardCorners b;
-        b.source = CornerSource::Project;
-        for (const auto& c : d.corners) b.corners.emplace_back(static_cast<float>(c.x), static_cast<float>(c.y));
-        return b;
+std::optional<BoardCorners> findBoardCorners(const cv::Mat& image, cv::Size inner, CornerDetectors detectors) {
+    if (detectors == CornerDetectors::ProjectThenOpenCV) {
+        const auto d = surface::detectCheckerboard(image, inner);
+        if (d.found) {
+            BoardCorners b;
+            b.source = CornerSource::Project;
+            for (const auto& c : d.corners) b.corners.emplace_back(static_cast<float>(c.x), static_cast<float>(c.y));
+            return b;
+        }
     }
     cv::Mat gray;
     if (image.channels() == 1)

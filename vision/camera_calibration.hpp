@@ -22,9 +22,13 @@ struct BoardCorners {
     CornerSource source = CornerSource::Project;
 };
 
+enum class CornerDetectors { ProjectThenOpenCV, OpenCVOnly };
+
 // The inner corners of a cols x rows board in one image (BGR8 or GRAY8), or
-// nothing when neither detector finds the whole board.
-std::optional<BoardCorners> findBoardCorners(const cv::Mat& image, cv::Size inner);
+// nothing when no detector finds the whole board. OpenCVOnly skips the
+// project's detector (for comparisons).
+std::optional<BoardCorners> findBoardCorners(const cv::Mat& image, cv::Size inner,
+                                             CornerDetectors detectors = CornerDetectors::ProjectThenOpenCV);
 
 // The board's inner corners in its own plane (z = 0), metres, row-major.
 std::vector<cv::Point3f> boardObjectPoints(cv::Size inner, double squareMetres);

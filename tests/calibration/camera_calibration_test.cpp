@@ -114,6 +114,40 @@ TEST(CameraCalibration, MatchesOpenCVOnItsSamplePhotographs) {
     EXPECT_EQ(result.camera.height, size.height);
 }
 
+// OpenCV's path, taken where the project's detector does not find the
+// board: its cornerSubPix window fitted to the squares keeps left02.jpg's
+// corners where the project's detector puts them, where the usual 11 px
+// half-window moves them by pixels.
+TEST(CameraCalibration, OpenCVFallbackFitsItsWindowToTheSquares) {
+    const std::filesystem::path photo = "/usr/share/doc/opencv-doc/examples/data/left02.jpg";
+    if (!std::filesystem::exists(photo)) GTEST_SKIP() << "opencv-doc's sample photographs are not installed";
+    const cv::Mat image = cv::imread(photo.string(), cv::IMREAD_COLOR);
+    ASSERT_FALSE(image.empty());
+    const auto project = findBoardCorners(image, kInner);
+    const auto opencv = findBoardCorners(image, kInner, CornerDetectors::OpenCVOnly);
+    ASSERT_TRUE(project && opencv);
+    EXPECT_EQ(project->source, CornerSource::Project);
+    EXPECT_EQ(opencv->source, CornerSource::OpenCV);
+    cv::Mat gray;
+    cv::cvtColor(image, gray, cv::COLOR_BGR2GRAY);
+    std::vector<cv::Point2f> usual;
+    ASSERT_TRUE(cv::findChessboardCorners(gray, kInner, usual, cv::CALIB_CB_ADAPTIVE_THRESH | cv::CALIB_CB_NORMALIZE_IMAGE));
+    cv::cornerSubPix(gray, usual, {11, 11}, {-1, -1},
+                     cv::TermCriteria(cv::TermCriteria::EPS + cv::TermCriteria::COUNT, 30, 1e-4));
+    // Nearest project corner to each (the two may label from opposite ends).
+    const auto worstDistance = [&](const std::vector<cv::Point2f>& corners) {
+        double worst = 0;
+        for (const auto& c : corners) {
+            double best = 1e9;
+            for (const auto& p : project->corners) best = std::min(best, cv::norm(c - p));
+            worst = std::max(worst, best);
+        }
+        return worst;
+    };
+    EXPECT_LT(worstDistance(opencv->corners), 0.5);
+    EXPECT_GT(worstDistance(usual), 2.0);  // what the fitted window avoids
+}
+
 // A camera with a strong lens, and a printed 9x6 board of 30 mm squares.
 CameraModel simulatedCamera() {
     CameraModel cam;
@@ -221,7 +255,7 @@ private:
 TEST(CameraCalibration, FocalLengthWithinAThirdOfAPercentOnSimulatedBoards) {
     const CameraModel truth = simulatedCamera();
     const BoardRenderer renderer(truth);
-    std::vector<CalibrationView> views;
+    std::vector<CalibrationView> views, fallbackViews;
     uint64_t seed = 1;
     for (const auto& pose : kPoses) {
         const auto expected = renderer.corners(pose);
@@ -244,6 +278,9 @@ TEST(CameraCalibration, FocalLengthWithinAThirdOfAPercentOnSimulatedBoards) {
         }
         EXPECT_LT(worst, 0.5) << "pose " << seed;
         views.push_back({"pose" + std::to_string(seed), found->corners});
+        const auto fallback = findBoardCorners(image, kInner, CornerDetectors::OpenCVOnly);
+        ASSERT_TRUE(fallback) << "pose " << seed;
+        fallbackViews.push_back({"pose" + std::to_string(seed), fallback->corners});
         ++seed;
     }
     const auto result = calibrateCameraFromViews(views, {truth.width, truth.height}, kInner, kSquare);
@@ -256,6 +293,13 @@ TEST(CameraCalibration, FocalLengthWithinAThirdOfAPercentOnSimulatedBoards) {
     EXPECT_NEAR(result.camera.K(1, 2), truth.K(1, 2), 3.0);
     EXPECT_LT(result.rmsPx, 0.3);
     EXPECT_TRUE(result.rejected.empty());
+
+    // OpenCV's corners, as taken where the project's detector fails.
+    const auto viaOpenCV = calibrateCameraFromViews(fallbackViews, {truth.width, truth.height}, kInner, kSquare);
+    std::printf("OpenCV's corners: fx %.3f fy %.3f rms %.4f px\n", viaOpenCV.camera.K(0, 0), viaOpenCV.camera.K(1, 1),
+                viaOpenCV.rmsPx);
+    EXPECT_LT(std::abs(viaOpenCV.camera.K(0, 0) / truth.K(0, 0) - 1), 0.003);
+    EXPECT_LT(std::abs(viaOpenCV.camera.K(1, 1) / truth.K(1, 1) - 1), 0.003);
 }
 
 // Corners projected exactly, with a little noise: the fast path to the
