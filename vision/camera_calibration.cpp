@@ -73,12 +73,12 @@ std::optional<BoardCorners> findBoardCorners(const cv::Mat& image, cv::Size inne
     // neighbouring corners, or they pull the estimate: OpenCV's usual w = 11
     // moves corners of 25 px squares by up to 6 px. A quarter of the
     // smallest spacing between neighbours, capped at that usual 11.
+    const auto corner = [&](int r, int c) { return b.corners[static_cast<size_t>(r * inner.width + c)]; };
     double spacing = 1e9;
     for (int r = 0; r < inner.height; ++r)
         for (int c = 0; c < inner.width; ++c) {
-            const auto& p = b.corners[static_cast<size_t>(r * inner.width + c)];
-            if (c + 1 < inner.width) spacing = std::min(spacing, cv::norm(p - b.corners[static_cast<size_t>(r * inner.width + c + 1)]));
-            if (r + 1 < inner.height) spacing = std::min(spacing, cv::norm(p - b.corners[static_cast<size_t>((r + 1) * inner.width + c)]));
+            if (c + 1 < inner.width) spacing = std::min(spacing, cv::norm(corner(r, c) - corner(r, c + 1)));
+            if (r + 1 < inner.height) spacing = std::min(spacing, cv::norm(corner(r, c) - corner(r + 1, c)));
         }
     const int w = std::clamp(static_cast<int>(std::lround(spacing / 4)), 2, 11);
     cv::cornerSubPix(gray, b.corners, {w, w}, {-1, -1},

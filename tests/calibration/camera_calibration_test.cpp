@@ -131,7 +131,8 @@ TEST(CameraCalibration, OpenCVFallbackFitsItsWindowToTheSquares) {
     cv::Mat gray;
     cv::cvtColor(image, gray, cv::COLOR_BGR2GRAY);
     std::vector<cv::Point2f> usual;
-    ASSERT_TRUE(cv::findChessboardCorners(gray, kInner, usual, cv::CALIB_CB_ADAPTIVE_THRESH | cv::CALIB_CB_NORMALIZE_IMAGE));
+    ASSERT_TRUE(
+        cv::findChessboardCorners(gray, kInner, usual, cv::CALIB_CB_ADAPTIVE_THRESH | cv::CALIB_CB_NORMALIZE_IMAGE));
     cv::cornerSubPix(gray, usual, {11, 11}, {-1, -1},
                      cv::TermCriteria(cv::TermCriteria::EPS + cv::TermCriteria::COUNT, 30, 1e-4));
     // Nearest project corner to each (the two may label from opposite ends).
@@ -174,9 +175,9 @@ constexpr double kSquare = 0.03;
 
 Eigen::Matrix3d rotation(const BoardPose& p) {
     const double d = M_PI / 180;
-    return (Eigen::AngleAxisd(p.rz * d, Eigen::Vector3d::UnitZ()) * Eigen::AngleAxisd(p.ry * d, Eigen::Vector3d::UnitY()) *
-            Eigen::AngleAxisd(p.rx * d, Eigen::Vector3d::UnitX()))
-        .toRotationMatrix();
+    const Eigen::AngleAxisd z(p.rz * d, Eigen::Vector3d::UnitZ()), y(p.ry * d, Eigen::Vector3d::UnitY()),
+        x(p.rx * d, Eigen::Vector3d::UnitX());
+    return (z * y * x).toRotationMatrix();
 }
 
 // Board point (metres, origin at the top-left inner corner) -> camera frame.

@@ -29,7 +29,8 @@
 namespace keystone::tool {
 namespace {
 
-constexpr const char* kUsage = "usage: calibrate-camera IMAGE... --inner COLSxROWS --square METRES --out FILE.yml [--json]";
+constexpr const char* kUsage =
+    "usage: calibrate-camera IMAGE... --inner COLSxROWS --square METRES --out FILE.yml [--json]";
 const char* const kCameraKeys[] = {"camera_width", "camera_height", "camera_matrix", "camera_distortion"};
 
 cv::Size parseInner(const std::string& text) {
