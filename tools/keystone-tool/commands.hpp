@@ -11,5 +11,6 @@ int runWarp(int argc, char** argv);
 int runEnvelope(int argc, char** argv);
 int runFitSurface(int argc, char** argv);
 int runDetectCheckerboard(int argc, char** argv);
+int runCalibrateCamera(int argc, char** argv);
 
 }  // namespace keystone::tool
