@@ -56,7 +56,8 @@ TEST(CheckerboardBadInput, TwoBoardsInView) {
     EXPECT_FALSE(d.reason.empty());
     // Either board alone is found.
     const cv::Mat one = capture.render({pattern.image, cv::Mat()}, 3);
-    EXPECT_TRUE(detectCheckerboard(one, {9, 6}).found) << detectCheckerboard(one, {9, 6}).reason;
+    const auto alone = detectCheckerboard(one, {9, 6});
+    EXPECT_TRUE(alone.found) << alone.reason << " (" << alone.candidates.size() << " candidates)";
 }
 
 TEST(CheckerboardBadInput, NoiseAndBlank) {

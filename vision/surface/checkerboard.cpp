@@ -187,7 +187,7 @@ CheckerboardDetection detectCheckerboard(const cv::Mat& image, cv::Size inner, c
     cv::Mat smooth;
     cv::GaussianBlur(gray, smooth, cv::Size(3, 3), 0.8);
 
-    std::vector<Candidate> candidates = detail::findCandidates(smooth, options);
+    std::vector<Candidate> candidates = detail::findCandidates(smooth, options, total);
     for (const auto& c : candidates) out.candidates.push_back(c.p);
     if (static_cast<int>(candidates.size()) < total * 3 / 4) {
         out.reason = "found " + std::to_string(candidates.size()) + " corner candidates, too few for the " +

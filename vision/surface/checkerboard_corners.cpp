@@ -45,17 +45,19 @@ const Ring& ring(int r) {
 double ringContrast(const cv::Mat& img, int x, int y, int r, double minContrast) {
     const auto& off = ring(r).offsets;
     const int n = static_cast<int>(off.size());
-    std::array<int, 128> v{};
+    std::array<int, 128> v;  // NOLINT: written before read
     int lo = 255, hi = 0, sum = 0;
+    const uchar* centre0 = img.ptr<uchar>(y) + x;
+    const auto step = static_cast<ptrdiff_t>(img.step[0]);
     for (int k = 0; k < n; ++k) {
-        v[static_cast<size_t>(k)] = img.at<uchar>(y + off[static_cast<size_t>(k)].y, x + off[static_cast<size_t>(k)].x);
+        v[static_cast<size_t>(k)] = centre0[off[static_cast<size_t>(k)].y * step + off[static_cast<size_t>(k)].x];
         lo = std::min(lo, v[static_cast<size_t>(k)]);
         hi = std::max(hi, v[static_cast<size_t>(k)]);
         sum += v[static_cast<size_t>(k)];
     }
     if (hi - lo < minContrast) return 0;
     const double threshold = 0.5 * (static_cast<double>(sum) / n + 0.5 * (lo + hi));
-    std::array<bool, 128> bright{};
+    std::array<bool, 128> bright;  // NOLINT: written before read
     int nBright = 0;
     double sumBright = 0, sumDark = 0;
     for (int k = 0; k < n; ++k) {
@@ -121,7 +123,7 @@ double ringTest(const cv::Mat& smooth, int x, int y, const CheckerboardOptions& 
     return passed >= 2 ? contrast / passed : 0;
 }
 
-std::vector<Candidate> findCandidates(const cv::Mat& smooth, const CheckerboardOptions& o) {
+std::vector<Candidate> findCandidates(const cv::Mat& smooth, const CheckerboardOptions& o, int expected) {
     // First pass at half resolution.
     cv::Mat half;
     cv::pyrDown(smooth, half);
@@ -155,33 +157,50 @@ std::vector<Candidate> findCandidates(const cv::Mat& smooth, const CheckerboardO
     constexpr float kSeed = 0.02f;
     const int margin = std::clamp(o.maxRadius, 1, 15) + 1;
 
-    std::vector<Candidate> raw;
+    // Seeds: the local maxima above the threshold, only the strongest few
+    // times the expected corner count (the textured background's saddles
+    // are many but weaker than the board's, once contrast is divided out).
+    struct Seed {
+        float r;
+        int x, y;
+    };
+    std::vector<Seed> seeds;
     for (int y = 1; y < f.rows - 1; ++y) {
         const float* r = response.ptr<float>(y);
         const float* d = dilated.ptr<float>(y);
-        for (int x = 1; x < f.cols - 1; ++x) {
-            if (!(r[x] > kSeed) || r[x] < d[x]) continue;
-            // Ring test on the full-resolution pixels around the seed: the
-            // four nearest first (a weak seed none of them confirms is dropped),
-            // then the ring of twelve around them until two have passed.
-            static constexpr int kOrder[16][2] = {{0, 0}, {1, 0}, {0, 1}, {1, 1}, {-1, 0}, {2, 0}, {-1, 1}, {2, 1},
-                                                  {0, -1}, {1, -1}, {0, 2}, {1, 2}, {-1, -1}, {2, -1}, {-1, 2}, {2, 2}};
-            const int fx = 2 * x, fy = 2 * y;
-            double sx = 0, sy = 0, sc = 0;
-            int passed = 0;
-            for (int k = 0; k < 16 && passed < 2; ++k) {
-                if (k == 4 && passed == 0 && r[x] < 5 * kSeed) break;
-                const int px = fx + kOrder[k][0], py = fy + kOrder[k][1];
-                if (px < margin || py < margin || px >= smooth.cols - margin || py >= smooth.rows - margin) continue;
-                const double c = ringTest(smooth, px, py, o);
-                if (c <= 0) continue;
-                sx += px;
-                sy += py;
-                sc += c;
-                ++passed;
-            }
-            if (passed >= 2) raw.push_back({cv::Point2d(sx / passed, sy / passed), sc / passed});
+        for (int x = 1; x < f.cols - 1; ++x)
+            if (r[x] > kSeed && r[x] >= d[x]) seeds.push_back({r[x], x, y});
+    }
+    const size_t keep = static_cast<size_t>(std::max(64, 8 * expected + 64));
+    if (seeds.size() > keep) {
+        std::nth_element(seeds.begin(), seeds.begin() + static_cast<ptrdiff_t>(keep), seeds.end(),
+                         [](const Seed& a, const Seed& b) { return a.r > b.r; });
+        seeds.resize(keep);
+    }
+
+    std::vector<Candidate> raw;
+    for (const Seed& s : seeds) {
+        // Ring test on the full-resolution pixels around the seed: the
+        // four nearest first (a seed none of them confirms is dropped: most
+        // seeds in a textured background end there), then the ring of
+        // twelve around them until two have passed.
+        static constexpr int kOrder[16][2] = {{0, 0}, {1, 0}, {0, 1}, {1, 1}, {-1, 0}, {2, 0}, {-1, 1}, {2, 1},
+                                              {0, -1}, {1, -1}, {0, 2}, {1, 2}, {-1, -1}, {2, -1}, {-1, 2}, {2, 2}};
+        const int fx = 2 * s.x, fy = 2 * s.y;
+        double sx = 0, sy = 0, sc = 0;
+        int passed = 0;
+        for (int k = 0; k < 16 && passed < 2; ++k) {
+            if (passed == 0 && (k == 8 || (k == 4 && s.r < 5 * kSeed))) break;
+            const int px = fx + kOrder[k][0], py = fy + kOrder[k][1];
+            if (px < margin || py < margin || px >= smooth.cols - margin || py >= smooth.rows - margin) continue;
+            const double c = ringTest(smooth, px, py, o);
+            if (c <= 0) continue;
+            sx += px;
+            sy += py;
+            sc += c;
+            ++passed;
         }
+        if (passed >= 2) raw.push_back({cv::Point2d(sx / passed, sy / passed), sc / passed});
     }
 
     // Clustering: candidates closer than a few pixels are one corner.

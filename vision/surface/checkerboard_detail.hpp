@@ -17,8 +17,10 @@ struct Candidate {
 };
 
 // The first pass and the ring test, merged by clustering: integer-precision
-// corner candidates. `smooth` is the lightly smoothed grey image (CV_8U).
-std::vector<Candidate> findCandidates(const cv::Mat& smooth, const CheckerboardOptions& options);
+// corner candidates. `smooth` is the lightly smoothed grey image (CV_8U);
+// only the strongest seeds, a few times `expected` (the board's corner
+// count), get the ring test.
+std::vector<Candidate> findCandidates(const cv::Mat& smooth, const CheckerboardOptions& options, int expected);
 
 // Sun et al.'s ring test at pixel (x, y): the rings of radius r show four
 // dark/bright transitions, opposite sectors alike. Returns the contrast
