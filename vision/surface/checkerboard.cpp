@@ -244,20 +244,33 @@ CheckerboardDetection detectCheckerboard(const cv::Mat& image, cv::Size inner, c
 
     // Refinement, then the corners the candidates missed: predicted from
     // their labelled neighbours, refined, and confirmed by the ring test.
+    // Only the board's surroundings are normalised and differentiated: its
+    // bounding box, widened by a few squares for the corners still missing.
+    std::vector<double> sp;
+    for (const auto& [key, p] : g.at) sp.push_back(spacing(g, key.first, key.second));
+    std::nth_element(sp.begin(), sp.begin() + static_cast<ptrdiff_t>(sp.size() / 2), sp.end());
+    const double medianSpacing = sp[sp.size() / 2];
+    cv::Rect box;
+    {
+        std::vector<cv::Point2f> pts;
+        for (const auto& [key, p] : g.at) pts.emplace_back(p);
+        const int grow = static_cast<int>(std::ceil(2.5 * *std::max_element(sp.begin(), sp.end()))) + 16;
+        const cv::Rect b = cv::boundingRect(pts);
+        box = cv::Rect(b.x - grow, b.y - grow, b.width + 2 * grow, b.height + 2 * grow) & cv::Rect(0, 0, smooth.cols, smooth.rows);
+    }
+    const cv::Mat roi = smooth(box);
+    const cv::Point2d origin(box.x, box.y);
     cv::Mat f, gx, gy;
-    smooth.convertTo(f, CV_32F);
+    roi.convertTo(f, CV_32F);
     {
         // Shading (the surface's incidence, vignetting, daylight) varies
         // slowly against the squares; the local bright and dark envelopes
         // over about one square remove it, so it does not pull the corners.
-        std::vector<double> sp;
-        for (const auto& [key, p] : g.at) sp.push_back(spacing(g, key.first, key.second));
-        std::nth_element(sp.begin(), sp.begin() + static_cast<ptrdiff_t>(sp.size() / 2), sp.end());
-        const int k = std::max(3, static_cast<int>(std::lround(sp[sp.size() / 2])) | 1);
+        const int k = std::max(3, static_cast<int>(std::lround(medianSpacing)) | 1);
         cv::Mat hi, lo;
         const cv::Mat kernel = cv::getStructuringElement(cv::MORPH_RECT, {k, k});
-        cv::dilate(smooth, hi, kernel);
-        cv::erode(smooth, lo, kernel);
+        cv::dilate(roi, hi, kernel);
+        cv::erode(roi, lo, kernel);
         cv::Mat hif, lof;
         hi.convertTo(hif, CV_32F);
         lo.convertTo(lof, CV_32F);
@@ -272,10 +285,16 @@ CheckerboardDetection detectCheckerboard(const cv::Mat& image, cv::Size inner, c
         return options.refineHalfWindow > 0 ? options.refineHalfWindow
                                             : std::clamp(static_cast<int>(std::lround(0.3 * s)), 2, 12);
     };
+    const auto refine = [&](int half, cv::Point2d& q) {
+        cv::Point2d local = q - origin;
+        if (!detail::refineCorner(gx, gy, half, local)) return false;
+        q = local + origin;
+        return true;
+    };
     Grid refined = g;
     for (auto& [key, p] : refined.at) {
         cv::Point2d q = p;
-        if (detail::refineCorner(gx, gy, window(spacing(g, key.first, key.second)), q)) p = q;
+        if (refine(window(spacing(g, key.first, key.second)), q)) p = q;
     }
     g = refined;
     for (int pass = 0; pass < 3 && static_cast<int>(g.at.size()) < total; ++pass) {
@@ -288,7 +307,7 @@ CheckerboardDetection detectCheckerboard(const cv::Mat& image, cv::Size inner, c
                 if (xi < border || yi < border || xi >= gray.cols - border || yi >= gray.rows - border) continue;
                 g.at[{i, j}] = q;
                 const int half = window(spacing(g, i, j));
-                if (!detail::refineCorner(gx, gy, half, q) || cv::norm(q - g.at[{i, j}]) > 0.5 * half) {
+                if (!refine(half, q) || cv::norm(q - g.at[{i, j}]) > 0.5 * half) {
                     g.at.erase({i, j});
                     continue;
                 }
