@@ -49,7 +49,7 @@ struct CheckerboardOptions {
     // Smallest contrast (grey levels) between the bright and dark sectors of
     // a corner's rings; below it the ring is noise.
     double minContrast = 5;
-    // Sub-pixel refinement: half-size of the window, px (0: from the local
+    // Sub-pixel refinement: half-size of the window, px, at most 31 (0: from the local
     // square size).
     int refineHalfWindow = 0;
     // Edges longer than this factor times the local median are cut.

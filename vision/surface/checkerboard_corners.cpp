@@ -243,19 +243,26 @@ std::vector<Candidate> findCandidates(const cv::Mat& smooth, const CheckerboardO
 }
 
 bool refineCorner(const cv::Mat& gx, const cv::Mat& gy, int half, cv::Point2d& p) {
+    if (half < 1 || half > 31) return false;
     const cv::Point2d start = p;
     const double sigma2 = 2.0 * (0.6 * half) * (0.6 * half);
     for (int it = 0; it < 12; ++it) {
         const int cx = static_cast<int>(std::lround(p.x)), cy = static_cast<int>(std::lround(p.y));
         if (cx - half < 0 || cy - half < 0 || cx + half >= gx.cols || cy + half >= gx.rows) return false;
+        // The Gaussian weight is separable: one exponential per row and column.
+        std::array<double, 64> wx, wy;  // NOLINT: written before read
+        for (int k = -half; k <= half; ++k) {
+            const double dx = cx + k - p.x, dy = cy + k - p.y;
+            wx[static_cast<size_t>(k + half)] = std::exp(-dx * dx / sigma2);
+            wy[static_cast<size_t>(k + half)] = std::exp(-dy * dy / sigma2);
+        }
         double a = 0, b = 0, c = 0, bx = 0, by = 0;
         for (int y = cy - half; y <= cy + half; ++y) {
             const float* rx = gx.ptr<float>(y);
             const float* ry = gy.ptr<float>(y);
-            const double dy = y - p.y;
+            const double wRow = wy[static_cast<size_t>(y - cy + half)];
             for (int x = cx - half; x <= cx + half; ++x) {
-                const double dx = x - p.x;
-                const double w = std::exp(-(dx * dx + dy * dy) / sigma2);
+                const double w = wRow * wx[static_cast<size_t>(x - cx + half)];
                 const double u = rx[x], v = ry[x];
                 const double uu = w * u * u, uv = w * u * v, vv = w * v * v;
                 a += uu;
