@@ -102,10 +102,9 @@ TEST(CheckerboardOpenCv, DimProjectionDefeatsOpenCvSbButNotOurs) {
     EXPECT_TRUE(opencvClassicFinds(gray, inner));
 }
 
-// All but one of the 26 photographs are found (right04.jpg, the board at a
-// steep angle near the image edge, is not: found: false, never a wrong
-// grid); the corners lie within 0.2 px of OpenCV's on average over the
-// photographs.
+// All 26 photographs are found (right04.jpg too, the board at a steep angle
+// near the image edge); the corners lie within 0.2 px of OpenCV's on
+// average over the photographs.
 TEST(CheckerboardPhotos, OpenCvSamplePhotosFoundWithinOpenCvsCorners) {
     const auto photos = opencvSamplePhotos();
     if (photos.empty()) GTEST_SKIP() << "opencv-doc's sample photographs are not installed";
@@ -120,7 +119,7 @@ TEST(CheckerboardPhotos, OpenCvSamplePhotosFoundWithinOpenCvsCorners) {
         ASSERT_TRUE(cv::findChessboardCorners(image, inner, ref, cv::CALIB_CB_ADAPTIVE_THRESH | cv::CALIB_CB_NORMALIZE_IMAGE));
         cv::cornerSubPix(image, ref, {11, 11}, {-1, -1}, {cv::TermCriteria::EPS + cv::TermCriteria::COUNT, 30, 0.01});
         if (!d.found) {
-            EXPECT_EQ(path.filename(), "right04.jpg") << d.reason;
+            ADD_FAILURE() << path << ": " << d.reason;
             continue;
         }
         ++found;
@@ -147,7 +146,8 @@ TEST(CheckerboardPhotos, OpenCvSamplePhotosFoundWithinOpenCvsCorners) {
         total += mean;
         std::printf("%s: mean %.3f px from OpenCV's\n", path.filename().c_str(), mean);
     }
-    EXPECT_GE(found, static_cast<int>(photos.size()) - 1);
+    EXPECT_EQ(found, static_cast<int>(photos.size()));
+    ASSERT_GT(found, 0);
     EXPECT_LE(total / found, 0.2);
     std::printf("found %d of %zu, mean %.3f px from OpenCV's\n", found, photos.size(), total / found);
 }

@@ -171,7 +171,7 @@ std::vector<Candidate> findCandidates(const cv::Mat& smooth, const CheckerboardO
         for (int x = 1; x < f.cols - 1; ++x)
             if (r[x] > kSeed && r[x] >= d[x]) seeds.push_back({r[x], x, y});
     }
-    const size_t keep = static_cast<size_t>(std::max(64, 8 * expected + 64));
+    const size_t keep = static_cast<size_t>(std::max(64, 6 * expected + 64));
     if (seeds.size() > keep) {
         std::nth_element(seeds.begin(), seeds.begin() + static_cast<ptrdiff_t>(keep), seeds.end(),
                          [](const Seed& a, const Seed& b) { return a.r > b.r; });

@@ -18,7 +18,7 @@ struct Candidate {
 
 // The first pass and the ring test, merged by clustering: integer-precision
 // corner candidates. `smooth` is the lightly smoothed grey image (CV_8U);
-// only the strongest seeds, a few times `expected` (the board's corner
+// only the strongest seeds, 6 x `expected` (the board's corner
 // count), get the ring test.
 std::vector<Candidate> findCandidates(const cv::Mat& smooth, const CheckerboardOptions& options, int expected);
 
