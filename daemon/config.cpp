@@ -1,6 +1,7 @@
 #include "daemon/config.hpp"
 
 #include <cmath>
+#include <cstdio>
 #include <cstdlib>
 #include <functional>
 #include <map>
@@ -153,7 +154,7 @@ Config parseConfig(const std::string& text, const std::string& path) {
     c.path = path;
     TableReader r(path, root);
     for (const auto& [key, value] : root) {
-        static const char* const kTables[] = {"daemon", "camera", "sim", "display", "content", "tracker"};
+        static const char* const kTables[] = {"daemon", "camera", "sim", "display", "content", "tracker", "surface"};
         bool known = false;
         for (const char* t : kTables) known = known || key.str() == t;
         if (!known) r.fail(value, std::string(key.str()), "unknown table or key");
@@ -267,6 +268,25 @@ Config parseConfig(const std::string& text, const std::string& path) {
                           {"filter", r.string(&filter, oneOf<vision::FilterScalar>({{"float", vision::FilterScalar::Float},
                                                                                   {"fixed", vision::FilterScalar::Fixed}},
                                                                                  &c.filter))},
+                      });
+    r.read("surface", {
+                          {"mode", [&](const toml::node& n, const std::string& key) {
+                               const auto v = n.value<std::string>();
+                               if (!v || (*v != "planar" && *v != "surface")) r.fail(n, key, "must be one of planar, surface");
+                               c.surfaceMode = *v == "surface";
+                           }},
+                          {"map", r.string(&c.surfaceMap, nonEmpty)},
+                          {"inner", [&](const toml::node& n, const std::string& key) {
+                               const auto v = n.value<std::string>();
+                               int cols = 0, rows = 0;
+                               char x = 0, extra = 0;
+                               if (!v || std::sscanf(v->c_str(), "%d%c%d%c", &cols, &x, &rows, &extra) != 3 || x != 'x' ||
+                                   cols < 3 || rows < 3 || cols > 200 || rows > 200)
+                                   r.fail(n, key, "must be \"COLSxROWS\", 3 to 200 inner corners each way");
+                               c.surfaceInnerCols = cols;
+                               c.surfaceInnerRows = rows;
+                           }},
+                          {"max_rms_px", r.number(&c.surfaceMaxRmsPx, 0.0001, 100)},
                       });
 
     // Cross-key rules, reported at the key that has to change.

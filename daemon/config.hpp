@@ -90,6 +90,13 @@ struct Config {
 
     // [tracker]
     vision::FilterScalar filter = vision::FilterScalar::Float;
+
+    // [surface] (daemon/surface_mode.hpp)
+    bool surfaceMode = false;               // mode = "surface": the stored map drives the output
+    std::string surfaceMap = "surface_map.yml";  // relative to the state directory
+    int surfaceInnerCols = 16;              // the projected board's inner corners
+    int surfaceInnerRows = 9;
+    double surfaceMaxRmsPx = 1.0;           // a fit worse than this (camera px) is refused
 };
 
 // Parses TOML text; `path` names the file in errors. Unknown tables and

@@ -73,6 +73,7 @@ const char* toString(State s) {
         case State::Searching: return "searching";
         case State::Tracking: return "tracking";
         case State::Paused: return "paused";
+        case State::Surface: return "surface";
     }
     return "?";
 }
@@ -101,7 +102,9 @@ Daemon::Daemon(EventLoop& loop, Config config, DaemonOptions options)
                    : makeDisplay(config_, loop_, sim_,
                                  pair_ ? cv::Size(pair_->projector.width, pair_->projector.height) : cv::Size());
     content_ = std::make_unique<Content>(config_.content, config_.contentWidth, config_.contentHeight);
+    surface_.mode = config_.surfaceMode;
     loadState();
+    loadSurfaceMap();
     if (calibrationUnreadable_ || stateUnreadable_) scheduleFilesRetry();
 
     ControlServerOptions so;
@@ -282,6 +285,7 @@ void Daemon::loadState() {
     try {
         const auto j = nlohmann::json::parse(text);
         paused_ = j.value("paused", false);
+        if (j.contains("mode")) surface_.mode = j.at("mode").get<std::string>() == "surface";
         if (const auto it = j.find("content"); it != j.end()) {
             const std::string kind = it->at("kind").get<std::string>();
             ContentSpec spec;
@@ -346,6 +350,7 @@ void Daemon::saveState() {
     }
     nlohmann::json j = {
         {"paused", paused_},
+        {"mode", surface_.mode ? "surface" : "planar"},
         {"content", {{"kind", toString(content_->spec().kind)}, {"value", content_->spec().value}}},
     };
     if (!contentName_.empty()) j["content"]["name"] = contentName_;
@@ -511,7 +516,7 @@ void Daemon::processFrame(const drivers::Frame& frame) {
     if (recorder_) recorder_->addFrame(frame.image);
     vision::TrackResult result;
     bool ran = false;
-    if (!paused_ && tracker_) {
+    if (!paused_ && tracker_ && !surfaceActive()) {
         const auto& cam = pair_->camera;
         if (frame.image.cols == cam.width && frame.image.rows == cam.height && frame.image.type() == CV_8UC3) {
             result = tracker_->process(frame.image, frame.timestamp);
@@ -531,7 +536,7 @@ void Daemon::processFrame(const drivers::Frame& frame) {
         plane_ = *result.plane;
         H_cam_proj_ = result.H_cam_proj;
     }
-    setState(paused_ ? State::Paused : tracking ? State::Tracking : State::Searching);
+    setState(paused_ ? State::Paused : surfaceActive() ? State::Surface : tracking ? State::Tracking : State::Searching);
 
     // The output: the renderer of the display pre-warps the content. Without
     // a correction yet (or without a calibration) the content is shown
@@ -548,6 +553,7 @@ void Daemon::processFrame(const drivers::Frame& frame) {
     out.prewarp = prewarp_;
     if (pair_) out.projectorSize = cv::Size(pair_->projector.width, pair_->projector.height);
     out.greenFramePx = config_.greenFramePx;
+    surfaceFrame(out);
     display_->show(out);
     if (trace_) {
         if (!ran) result = vision::TrackResult{};
@@ -632,7 +638,8 @@ void Daemon::reload() {
         next.displayPlane != config_.displayPlane ||
         next.contentWidth != config_.contentWidth || next.contentHeight != config_.contentHeight ||
         next.greenFramePx != config_.greenFramePx || next.filter != config_.filter ||
-        next.stateDirectory != config_.stateDirectory || next.socketPath != config_.socketPath;
+        next.stateDirectory != config_.stateDirectory || next.socketPath != config_.socketPath ||
+        next.surfaceMap != config_.surfaceMap || next.surfaceMode != config_.surfaceMode;
     if (restartNeeded) logLine("reload: camera, display, content size, tracker, state and socket settings take effect on restart");
     if (next.controls.byName != config_.controls.byName || next.controls.settleSeconds != config_.controls.settleSeconds ||
         next.controls.projectorRefreshHz != config_.controls.projectorRefreshHz || next.cameraId != config_.cameraId)
@@ -682,6 +689,9 @@ void Daemon::reload() {
     server_->setMaxClientsPerUid(config_.maxClientsPerUid);
     server_->setIdleTimeout(config_.idleTimeoutSec);
     config_.frameRate = next.frameRate;
+    config_.surfaceInnerCols = next.surfaceInnerCols;
+    config_.surfaceInnerRows = next.surfaceInnerRows;
+    config_.surfaceMaxRmsPx = next.surfaceMaxRmsPx;
     server_->setControlGroup(resolveGroup(config_.controlGroup));
     server_->setMaxClients(config_.maxClients);
     if (config_.camera != CameraKind::Replay) periodUsec_ = static_cast<uint64_t>(1e6 / config_.frameRate);

@@ -20,6 +20,7 @@
 #include "daemon/display.hpp"
 #include "daemon/event_loop.hpp"
 #include "daemon/recorder.hpp"
+#include "daemon/surface_mode.hpp"
 #include "daemon/worker.hpp"
 #include "drivers/frame_source.hpp"
 #include "drivers/sim_source.hpp"
@@ -28,7 +29,9 @@
 namespace keystone::daemon {
 
 // What the daemon is doing, as in the trace's "state".
-enum class State { Searching, Tracking, Paused };
+// Surface: the stored surface map drives the output (or a surface
+// calibration projects its board); the tracker does not run.
+enum class State { Searching, Tracking, Paused, Surface };
 const char* toString(State s);
 
 struct DaemonOptions {
@@ -96,6 +99,16 @@ private:
     std::optional<nlohmann::json> startRecording(const Request& request, RequestContext& context);
     void stopRecording(const std::string& why);
     std::string clientPath(const std::string& path) const;
+    // Surface mode (daemon/surface_commands.cpp).
+    bool surfaceActive() const { return surface_.mode || surface_.pattern != nullptr; }
+    void loadSurfaceMap();
+    // Sets what surface mode shows on `out`; false when it shows nothing.
+    bool surfaceFrame(ProjectorFrame& out);
+    void showSurfacePattern();
+    void surfaceStatus(nlohmann::json& j) const;
+    std::optional<nlohmann::json> surfaceCommand(const Request& request, RequestContext& context);
+    std::optional<nlohmann::json> calibrateSurface(const Request& request, RequestContext& context);
+    void surfaceCalibrationFailed(uint64_t client, const std::string& why);
     // The file or directory a request names: the descriptor it passed, or
     // (root and the daemon's user only) nullptr and the path in `*path`. An
     // error reply when neither may be used.
@@ -142,6 +155,7 @@ private:
     bool ready_ = false;
     // The last good correction: projected while searching again or paused.
     std::optional<Eigen::Matrix3d> prewarp_;
+    SurfaceState surface_;
     std::optional<vision::Plane> plane_;
     Eigen::Matrix3d H_cam_proj_ = Eigen::Matrix3d::Identity();
     cv::Mat lastCamera_;

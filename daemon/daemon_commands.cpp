@@ -47,7 +47,7 @@ std::optional<nlohmann::json> Daemon::handle(const Request& request, RequestCont
                 // Back to the tracker, whose lock (if it had one) carries on;
                 // the next frame tells whether it still holds.
                 paused_ = false;
-                setState(tracker_ && tracker_->state() == vision::TrackState::Tracking && prewarp_ ? State::Tracking
+                setState(surfaceActive() ? State::Surface : tracker_ && tracker_->state() == vision::TrackState::Tracking && prewarp_ ? State::Tracking
                                                                                                    : State::Searching);
                 saveState();
             }
@@ -60,7 +60,7 @@ std::optional<nlohmann::json> Daemon::handle(const Request& request, RequestCont
                 paused_ = false;
                 saveState();
             }
-            setState(State::Searching);
+            setState(surfaceActive() ? State::Surface : State::Searching);
             return okReply({{"state", toString(state_)}});
         case Command::Content:
             return setContent(request, context);
@@ -68,6 +68,9 @@ std::optional<nlohmann::json> Daemon::handle(const Request& request, RequestCont
             return snapshot(request, context);
         case Command::Record:
             return record(request, context);
+        case Command::Mode:
+        case Command::Calibrate:
+            return surfaceCommand(request, context);
         case Command::Subscribe:
             break;  // the server's own
     }
@@ -103,6 +106,7 @@ nlohmann::json Daemon::status() const {
     if (!calibrationProblem_.empty()) j["calibration_error"] = calibrationProblem_;
     if (!stateProblem_.empty()) j["state_error"] = stateProblem_;
     if (!frameSizeProblem_.empty()) j["frame_size_error"] = frameSizeProblem_;
+    surfaceStatus(j);
     if (frameErrors_) j["frame_errors"] = {{"count", frameErrors_}, {"last", frameErrorText_}};
     // Tracking: the live plane and pre-warp. Paused: the correction being
     // held. Searching: none (what is projected is the last good one, if any,

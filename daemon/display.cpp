@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cstdio>
+#include <opencv2/imgproc.hpp>
 #include <stdexcept>
 
 #include "daemon/config.hpp"
@@ -48,12 +49,29 @@ Eigen::Matrix3d outputHomography(const ProjectorFrame& frame, cv::Size out) {
 }
 
 void applyFrame(gl::Renderer& renderer, const ProjectorFrame& frame, cv::Size out, uint64_t* uploadedVersion,
-                bool fresh) {
+                bool fresh, uint64_t* uploadedMap) {
     if (fresh || frame.contentVersion != *uploadedVersion) {
         renderer.setContent(frame.content);
         *uploadedVersion = frame.contentVersion;
     }
-    renderer.setHomography(outputHomography(frame, out));
+    if (frame.map) {
+        if (fresh || !uploadedMap || *uploadedMap != frame.mapVersion) {
+            if (frame.map->mapX.size() == out) {
+                renderer.setMap(frame.map->mapX, frame.map->mapY);
+            } else {
+                // Another output size than the calibrated one: the map's
+                // grid is resampled, its values (content px) kept.
+                cv::Mat x, y;
+                cv::resize(frame.map->mapX, x, out, 0, 0, cv::INTER_NEAREST);
+                cv::resize(frame.map->mapY, y, out, 0, 0, cv::INTER_NEAREST);
+                renderer.setMap(x, y);
+            }
+            if (uploadedMap) *uploadedMap = frame.mapVersion;
+        }
+    } else {
+        renderer.setHomography(outputHomography(frame, out));
+        if (uploadedMap) *uploadedMap = 0;
+    }
     renderer.setGreenFrame(frame.greenFramePx);
 }
 
@@ -78,7 +96,7 @@ std::string HeadlessDisplay::describe() const { return "headless (" + std::strin
 void HeadlessDisplay::show(const ProjectorFrame& frame) {
     if (size_.empty() || frame.content.empty()) return;
     try {
-        applyFrame(*renderer_, frame, size_, &uploaded_, !drawn_);
+        applyFrame(*renderer_, frame, size_, &uploaded_, !drawn_, &uploadedMap_);
         // Drawn, not read back: the pixels cross to the CPU only when a
         // snapshot asks for them.
         renderer_->draw(size_);
@@ -115,7 +133,7 @@ std::string SimProjectorDisplay::describe() const {
 void SimProjectorDisplay::show(const ProjectorFrame& frame) {
     if (frame.content.empty()) return;
     try {
-        applyFrame(*renderer_, frame, size_, &uploaded_, last_.empty());
+        applyFrame(*renderer_, frame, size_, &uploaded_, last_.empty(), &uploadedMap_);
         last_ = renderer_->render(size_);
         source_.setProjectorImage(last_);
     } catch (const std::exception& e) {

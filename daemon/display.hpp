@@ -43,6 +43,14 @@ struct ProjectorFrame {
     // uncalibrated, the display's own size.
     cv::Size projectorSize;
     int greenFramePx = 0;
+    // Surface mode: the non-planar map (CV_32FC1 pair, projector px ->
+    // content px) drives the output instead of the homography; scaled to
+    // the output's size where that differs. `mapVersion` changes with it.
+    struct Map {
+        cv::Mat mapX, mapY;
+    };
+    std::shared_ptr<const Map> map;
+    uint64_t mapVersion = 0;
 };
 
 class Display {
@@ -62,10 +70,12 @@ public:
 // aspect-preserving fit inside the green frame when there is no pre-warp.
 Eigen::Matrix3d outputHomography(const ProjectorFrame& frame, cv::Size out);
 
-// Sets content (when its version changed or `fresh`), homography and green
-// frame on `renderer` for an output of size `out`.
+// Sets content (when its version changed or `fresh`), homography or map and
+// green frame on `renderer` for an output of size `out`. `uploadedMap`
+// remembers the map version set (0: a homography), so a map is uploaded
+// once; nullptr sets it every frame.
 void applyFrame(gl::Renderer& renderer, const ProjectorFrame& frame, cv::Size out, uint64_t* uploadedVersion,
-                bool fresh);
+                bool fresh, uint64_t* uploadedMap = nullptr);
 
 // The renderer the configuration asks for (display.renderer): "gl" (EGL
 // surfaceless; throws std::runtime_error when unavailable), "cpu", or
@@ -91,6 +101,7 @@ private:
     std::unique_ptr<gl::Renderer> renderer_;
     cv::Size size_;
     uint64_t uploaded_ = 0;
+    uint64_t uploadedMap_ = 0;
     bool drawn_ = false;
 };
 
@@ -107,6 +118,7 @@ private:
     drivers::SimSource& source_;
     cv::Size size_;
     uint64_t uploaded_ = 0;
+    uint64_t uploadedMap_ = 0;
     cv::Mat last_;
 };
 

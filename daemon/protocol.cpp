@@ -40,7 +40,7 @@ struct CommandName {
     Command command;
 };
 
-constexpr std::array<CommandName, 8> kCommands{{
+constexpr std::array<CommandName, 10> kCommands{{
     {"status", Command::Status},
     {"pause", Command::Pause},
     {"resume", Command::Resume},
@@ -49,6 +49,8 @@ constexpr std::array<CommandName, 8> kCommands{{
     {"snapshot", Command::Snapshot},
     {"record", Command::Record},
     {"subscribe", Command::Subscribe},
+    {"mode", Command::Mode},
+    {"calibrate", Command::Calibrate},
 }};
 
 ProtocolError bad(std::string message) { return {errc::kBadRequest, std::move(message)}; }
@@ -174,6 +176,31 @@ ParseResult parseRequest(std::string_view line) {
                 if (j.contains("dir") || j.contains("fd")) return bad("'record' 'stop' takes neither 'dir' nor 'fd'");
             } else {
                 return bad("'action' must be 'start' or 'stop'");
+            }
+            break;
+        }
+        case Command::Mode:
+            if (auto e = onlyKeys(j, cmd, {"mode"})) return *e;
+            if (auto e = nonEmptyString(j, "mode", &request.mode)) return *e;
+            if (request.mode != "planar" && request.mode != "surface") return bad("'mode' must be 'planar' or 'surface'");
+            break;
+        case Command::Calibrate: {
+            if (auto e = onlyKeys(j, cmd, {"what", "image", "inner", "fd"})) return *e;
+            if (auto e = passedFd(j, &request.passedFd)) return *e;
+            if (auto e = nonEmptyString(j, "what", &request.calibrate)) return *e;
+            if (request.calibrate != "surface") return bad("'what' must be 'surface'");
+            if (j.contains("image")) {
+                if (auto e = nonEmptyString(j, "image", &request.image)) return *e;
+            } else if (request.passedFd) {
+                return bad("'fd' needs 'image'");
+            }
+            if (const auto it = j.find("inner"); it != j.end()) {
+                if (!it->is_array() || it->size() != 2 || !(*it)[0].is_number_integer() || !(*it)[1].is_number_integer())
+                    return bad("'inner' must be [cols, rows]");
+                const int64_t cols = (*it)[0].get<int64_t>(), rows = (*it)[1].get<int64_t>();
+                if (cols < 3 || rows < 3 || cols > 200 || rows > 200) return bad("'inner' must be 3..200 each way");
+                request.innerCols = static_cast<int>(cols);
+                request.innerRows = static_cast<int>(rows);
             }
             break;
         }

@@ -15,7 +15,7 @@ namespace keystone::daemon {
 // The longest line either side may send, newline excluded.
 inline constexpr size_t kMaxLineBytes = 64 * 1024;
 
-enum class Command { Status, Pause, Resume, Recalibrate, Content, Snapshot, Record, Subscribe };
+enum class Command { Status, Pause, Resume, Recalibrate, Content, Snapshot, Record, Subscribe, Mode, Calibrate };
 const char* toString(Command c);
 // Commands that change what the daemon does or writes files: only root, the
 // daemon's own user and the configured control group may send them.
@@ -39,6 +39,13 @@ struct Request {
     ContentSpec content;     // Content
     std::string dir;         // Snapshot; Record when recordStart
     bool recordStart = false;  // Record: start (true) or stop (false)
+    std::string mode;          // Mode: "planar" or "surface"
+    // Calibrate: what ("surface"), the viewer camera's photograph (a path,
+    // or its name with "fd"; empty: the simulated rig renders it) and the
+    // board's inner corners (0: the configured ones).
+    std::string calibrate;
+    std::string image;
+    int innerCols = 0, innerRows = 0;
     // "fd": true - the file (Content) or directory (Snapshot, Record start)
     // comes as a descriptor passed with the request (SCM_RIGHTS), opened by
     // the client with its own rights; the path is then only its name.

@@ -43,6 +43,10 @@ void usage(FILE* out) {
                  "  snapshot DIR                  save camera.png and output.png into DIR\n"
                  "  record start DIR | record stop\n"
                  "  subscribe [--count N]         print state changes and per-second figures\n"
+                 "  mode planar|surface           correct for a plane (tracked) or by the stored surface map\n"
+                 "  calibrate surface [--image FILE] [--inner COLSxROWS]\n"
+                 "                                project the board, fit the viewer camera's photograph of it\n"
+                 "                                (the simulated rig renders one without --image), store the map\n"
                  "files and directories are opened with your rights and passed to the daemon;\n"
                  "a refused connection (daemon busy or restarting) is retried for --retry SECONDS (2)\n"
                  "exit status: 0 ok, 1 error reply or unopenable file, 2 usage, 3 cannot connect\n");
@@ -203,6 +207,12 @@ void printStatus(const json& r) {
                     r["plane"].value("d", 0.0));
     }
     if (r.contains("prewarp")) std::printf("prewarp:    %s\n", numbers(r["prewarp"], 6).c_str());
+    std::printf("mode:       %s\n", r.value("mode", "planar").c_str());
+    if (r.contains("surface") && r["surface"].is_object())
+        std::printf("surface:    %s (fit %.3f camera px, %.3f projector px RMS)\n",
+                    r["surface"].value("map", "?").c_str(), r["surface"].value("rms_camera_px", 0.0),
+                    r["surface"].value("rms_projector_px", 0.0));
+    if (r.contains("surface_error")) std::printf("            %s\n", r["surface_error"].get<std::string>().c_str());
     std::printf("clients:    %llu\n", static_cast<unsigned long long>(r.value("clients", 0ull)));
 }
 
@@ -217,6 +227,12 @@ void printHuman(const std::string& cmd, const json& r) {
         if (r.value("recording", false)) std::printf("recording to %s\n", r.value("dir", "?").c_str());
         else std::printf("recorded %llu frames to %s\n", static_cast<unsigned long long>(r.value("frames", 0ull)),
                          r.value("dir", "?").c_str());
+    } else if (cmd == "mode") {
+        std::printf("%s\n", r.value("mode", "?").c_str());
+    } else if (cmd == "calibrate") {
+        std::printf("surface map %s: fit %.3f camera px RMS (%.3f worst), %.3f projector px RMS\n",
+                    r.value("map", "?").c_str(), r.value("rms_camera_px", 0.0), r.value("max_camera_px", 0.0),
+                    r.value("rms_projector_px", 0.0));
     } else if (cmd == "content") {
         std::printf("%s %s\n", r["content"].value("kind", "?").c_str(), r["content"].value("value", "?").c_str());
     } else {
@@ -246,6 +262,7 @@ int main(int argc, char** argv) {
     double timeout = 10;
     double retry = 2;
     long count = -1;
+    std::string image, inner;
     std::vector<std::string> args;
     for (int i = 1; i < argc; ++i) {
         const std::string a = argv[i];
@@ -261,6 +278,8 @@ int main(int argc, char** argv) {
         else if (a == "--timeout") timeout = std::atof(value());
         else if (a == "--count") count = std::atol(value());
         else if (a == "--retry") retry = std::atof(value());
+        else if (a == "--image") image = value();
+        else if (a == "--inner") inner = value();
         else if (a == "--version") {
             std::printf("keystonectl %s\n", KEYSTONE_VERSION);
             return kOk;
@@ -280,6 +299,10 @@ int main(int argc, char** argv) {
         return kUsage;
     }
     const std::string& cmd = args[0];
+    if ((!image.empty() || !inner.empty()) && cmd != "calibrate") {
+        std::fprintf(stderr, "keystonectl: --image and --inner belong to calibrate surface\n");
+        return kUsage;
+    }
     json request = {{"cmd", cmd}};
     int passFd = -1;
     auto arity = [&](size_t n) {
@@ -302,6 +325,35 @@ int main(int argc, char** argv) {
         } else {
             passFd = openForDaemon(args[2], false);
             request[args[1]] = absoluteName(args[2]);
+            request["fd"] = true;
+        }
+    } else if (cmd == "mode") {
+        arity(2);
+        if (args[1] != "planar" && args[1] != "surface") {
+            std::fprintf(stderr, "keystonectl: mode takes planar or surface\n");
+            return kUsage;
+        }
+        request["mode"] = args[1];
+    } else if (cmd == "calibrate") {
+        arity(2);
+        if (args[1] != "surface") {
+            std::fprintf(stderr, "keystonectl: calibrate takes surface\n");
+            return kUsage;
+        }
+        request["what"] = args[1];
+        if (!inner.empty()) {
+            int cols = 0, rows = 0;
+            char x = 0, extra = 0;
+            if (std::sscanf(inner.c_str(), "%d%c%d%c", &cols, &x, &rows, &extra) != 3 || x != 'x' || cols < 3 ||
+                rows < 3) {
+                std::fprintf(stderr, "keystonectl: --inner takes COLSxROWS, e.g. 16x9\n");
+                return kUsage;
+            }
+            request["inner"] = {cols, rows};
+        }
+        if (!image.empty()) {
+            passFd = openForDaemon(image, false);
+            request["image"] = absoluteName(image);
             request["fd"] = true;
         }
     } else if (cmd == "snapshot") {
