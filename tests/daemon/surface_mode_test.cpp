@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 #include <sys/wait.h>
 
+#include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <opencv2/imgcodecs.hpp>
@@ -58,6 +59,18 @@ cv::Mat makeContent() {
             c.at<cv::Vec3b>(y, x) = {static_cast<uchar>(x * 255 / 639), static_cast<uchar>(y * 255 / 359),
                                      static_cast<uchar>(128 + 100 * std::sin(x * 0.11) * std::cos(y * 0.07))};
     return c;
+}
+
+// keystonectl's exit status and output.
+int runCtl(const std::string& socket, const std::string& args, std::string* out) {
+    const std::string command = KEYSTONE_BINARY_DIR "/bin/keystonectl --socket '" + socket + "' " + args + " 2>&1";
+    FILE* p = ::popen(command.c_str(), "r");
+    if (!p) return -1;
+    char buf[512];
+    size_t n;
+    while ((n = std::fread(buf, 1, sizeof buf, p)) > 0) out->append(buf, n);
+    const int status = ::pclose(p);
+    return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
 }
 
 uint64_t framesProcessed(Client& c) { return c.request({{"cmd", "status"}}).value("frames_processed", 0ull); }
@@ -189,6 +202,18 @@ TEST(DaemonSurfaceMode, CorruptMapIsSetAsideAndPlanarModeRuns) {
     EXPECT_EQ(c.request({{"cmd", "mode"}, {"mode", "curved"}})["error"]["code"], "bad_request");
     EXPECT_EQ(c.request({{"cmd", "calibrate"}, {"what", "planet"}})["error"]["code"], "bad_request");
     EXPECT_EQ(c.request({{"cmd", "calibrate"}, {"what", "surface"}, {"inner", {2, 9}}})["error"]["code"], "bad_request");
+    // keystonectl passes the photograph as a descriptor; a board that is
+    // not in it is an error reply (exit 1) that says so.
+    const std::string grey = dir.path() + "/grey.png";
+    ASSERT_TRUE(cv::imwrite(grey, cv::Mat(240, 320, CV_8UC3, cv::Scalar::all(90))));
+    std::string out;
+    EXPECT_EQ(runCtl(d.socket(), "calibrate surface --image '" + grey + "' --inner 8x5", &out), 1) << out;
+    EXPECT_TRUE(has(out, grey) && has(out, "8x5 inner corners not found")) << out;
+    out.clear();
+    EXPECT_EQ(runCtl(d.socket(), "calibrate surface --inner 8", &out), 2) << out;
+    out.clear();
+    EXPECT_EQ(runCtl(d.socket(), "mode planar", &out), 0) << out;
+    EXPECT_EQ(out, "planar\n");
     EXPECT_EQ(WEXITSTATUS(d.terminate(10)), 0);
 }
 
