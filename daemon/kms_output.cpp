@@ -25,7 +25,7 @@ KmsOutput::KmsOutput(EventLoop& loop, const drivers::kms::DisplayRequest& reques
     o.request = request;
     o.log = logLine;
     o.paint = [this](gl::Renderer& r, cv::Size out, bool fresh) {
-        if (!frame_.content.empty()) applyFrame(r, frame_, out, &uploaded_, fresh);
+        if (!frame_.content.empty()) applyFrame(r, frame_, out, &uploaded_, fresh, &uploadedMap_);
     };
     kms_ = std::make_unique<drivers::kms::KmsDisplay>(std::move(o));
     retry_ = loop_.addTimer(loop_.now(), [this](uint64_t) {

@@ -44,6 +44,7 @@ private:
     // still there while the display is destroyed.
     ProjectorFrame frame_;
     uint64_t uploaded_;
+    uint64_t uploadedMap_ = 0;  // the surface map version set (0: a homography)
     std::unique_ptr<drivers::kms::KmsDisplay> kms_;
     // The loop sources call into the display: destroyed before it.
     DeviceIo io_;

@@ -29,6 +29,10 @@ user to it to let them control the daemon.
 *--timeout* _SECONDS_
 	How long to wait for the reply; 0 waits for ever. Default: 10.
 
+*--retry* _SECONDS_
+	How long a refused connection or a *busy* reply (nothing was done) is
+	tried again, backing off 25 to 400 ms. Default: 2.
+
 *--count* _N_
 	With *subscribe*: stop after _N_ events.
 
@@ -69,6 +73,18 @@ user to it to let them control the daemon.
 *subscribe* [*--count* _N_]
 	Print state changes and once a second the frame rate and frame counts,
 	until interrupted or _N_ events have arrived.
+
+*mode* *planar*|*surface*
+	Correct for a flat wall (the tracker, the green frame) or by the stored
+	surface map (curved screens). Surface mode is refused while there is no
+	usable map.
+
+*calibrate surface* [*--image* _FILE_] [*--inner* _COLS_x_ROWS_]
+	Project the checkerboard, fit the viewer camera's photograph of it
+	(_FILE_, opened with your rights and passed to the daemon; the
+	simulated rig renders one without *--image*), store the surface map and
+	switch to surface mode. A failure says why and keeps the previous map.
+	_--inner_ overrides the configured board.
 
 # EXIT STATUS
 

@@ -129,6 +129,27 @@ The simulated rig, with *source* = "sim".
 	The particle filter's arithmetic: floating point, or Q16.16 fixed point
 	for boards without a fast FPU.
 
+# [surface]
+
+*mode* = "planar" | "surface"
+	Planar: the tracker corrects for a flat wall inside the green frame.
+	Surface: the stored surface map drives the output, no green frame, no
+	tracker. *keystonectl mode* switches at run time (kept in state.json).
+	Default: planar; without a usable map the daemon runs planar.
+
+*map* = _FILE_
+	The surface map, relative to the state directory. Default:
+	surface_map.yml. A map that does not parse is set aside as
+	_FILE_.corrupt._N_.
+
+*inner* = "_COLS_x_ROWS_"
+	The inner corners of the board *calibrate surface* projects, 3 to 200
+	each way. Default: "16x9".
+
+*max_rms_px* = _PX_
+	The worst surface fit accepted, viewer camera pixels RMS at the
+	corners. Default: 1.0.
+
 # EXAMPLE
 
 ```

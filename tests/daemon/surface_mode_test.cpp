@@ -14,6 +14,7 @@
 #include <sstream>
 #include <string>
 
+#include "daemon/config.hpp"
 #include "daemon_test_util.hpp"
 #include "vision/surface/warp_map.hpp"
 
@@ -230,6 +231,30 @@ TEST(DaemonSurfaceMode, AFitTooPoorIsRefusedAndNothingStored) {
     EXPECT_EQ(s["mode"], "planar");
     EXPECT_NE(s["state"], "surface");
     EXPECT_EQ(WEXITSTATUS(d.terminate(10)), 0);
+}
+
+TEST(SurfaceConfig, ModeMapInnerAndLimitAreReadAndChecked) {
+    const Config c = parseConfig("[surface]\nmode = \"surface\"\nmap = \"m.yml\"\ninner = \"12x7\"\nmax_rms_px = 0.5\n", "t.conf");
+    EXPECT_TRUE(c.surfaceMode);
+    EXPECT_EQ(c.surfaceMap, "m.yml");
+    EXPECT_EQ(c.surfaceInnerCols, 12);
+    EXPECT_EQ(c.surfaceInnerRows, 7);
+    EXPECT_EQ(c.surfaceMaxRmsPx, 0.5);
+    EXPECT_FALSE(parseConfig("", "t.conf").surfaceMode);
+    const auto error = [](const std::string& text) {
+        try {
+            parseConfig(text, "t.conf");
+        } catch (const ConfigError& e) {
+            return std::string(e.what());
+        }
+        return std::string("no error");
+    };
+    EXPECT_EQ(error("[surface]\nmode = \"curved\"\n"), "t.conf:2: surface.mode: must be one of planar, surface");
+    EXPECT_TRUE(has(error("[surface]\ninner = \"12x\"\n"), "surface.inner: must be \"COLSxROWS\""));
+    EXPECT_TRUE(has(error("[surface]\ninner = \"2x9\"\n"), "surface.inner"));
+    EXPECT_TRUE(has(error("[surface]\nmax_rms_px = 0\n"), "surface.max_rms_px"));
+    EXPECT_TRUE(has(error("[surface]\nmap = \"\"\n"), "surface.map: must not be empty"));
+    EXPECT_TRUE(has(error("[surface]\nmodes = 1\n"), "surface.modes: unknown key"));
 }
 
 }  // namespace
