@@ -27,7 +27,8 @@ user to it to let them control the daemon.
 	object a line.
 
 *--timeout* _SECONDS_
-	How long to wait for the reply; 0 waits for ever. Default: 10.
+	How long to wait for the reply; 0 waits for ever. Default: 10 (120 for
+	*calibrate*).
 
 *--retry* _SECONDS_
 	How long a refused connection or a *busy* reply (nothing was done) is

@@ -260,6 +260,7 @@ int main(int argc, char** argv) {
     std::string socket = kDefaultSocket;
     bool asJson = false;
     double timeout = 10;
+    bool timeoutGiven = false;
     double retry = 2;
     long count = -1;
     std::string image, inner;
@@ -275,7 +276,10 @@ int main(int argc, char** argv) {
         };
         if (a == "--socket") socket = value();
         else if (a == "--json") asJson = true;
-        else if (a == "--timeout") timeout = std::atof(value());
+        else if (a == "--timeout") {
+            timeout = std::atof(value());
+            timeoutGiven = true;
+        }
         else if (a == "--count") count = std::atol(value());
         else if (a == "--retry") retry = std::atof(value());
         else if (a == "--image") image = value();
@@ -341,6 +345,8 @@ int main(int argc, char** argv) {
             return kUsage;
         }
         request["what"] = args[1];
+        // Detection and fit take seconds, more on a slow board.
+        if (!timeoutGiven) timeout = 120;
         if (!inner.empty()) {
             int cols = 0, rows = 0;
             char x = 0, extra = 0;
