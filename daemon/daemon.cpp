@@ -613,6 +613,7 @@ void Daemon::publishStatus() {
     else if (sourceEnded_) s += std::string(toString(state_)) + ", source ended";
     else s += std::string(toString(state_)) + ", " + fps + " fps, " + std::to_string(framesProcessed_) + " frames";
     if (!pair_) s += ", uncalibrated";
+    if (surface_.mode) s += ", surface mode";
     if (recorder_) s += ", recording";
     notify(s);
 }
