@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 #include <sys/wait.h>
 
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -32,11 +33,11 @@ using testing::patience;
 
 // The simulated board (camera 320x240, projector 854x480), rendered on the
 // CPU so the output can be compared with OpenCV's remap.
-std::string writeConfig(const std::string& dir, const std::string& surfaceTable) {
+std::string writeConfig(const std::string& dir, const std::string& surfaceTable, const std::string& renderer = "cpu") {
     const std::string path = dir + "/keystoned.conf";
     std::ofstream(path) << "[camera]\nsource = \"sim\"\nwidth = 320\nheight = 240\nframe_rate = 15\n"
                            "[sim]\nscenario = \"still\"\n"
-                           "[display]\nkind = \"headless\"\nrenderer = \"cpu\"\n"
+                           "[display]\nkind = \"headless\"\nrenderer = \"" + renderer + "\"\n"
                            "[content]\npattern = \"checkerboard\"\nwidth = 640\nheight = 360\n"
                            "[surface]\ninner = \"10x6\"\n"
                         << surfaceTable;
@@ -230,6 +231,52 @@ TEST(DaemonSurfaceMode, AFitTooPoorIsRefusedAndNothingStored) {
     const json s = c.request({{"cmd", "status"}});
     EXPECT_EQ(s["mode"], "planar");
     EXPECT_NE(s["state"], "surface");
+    EXPECT_EQ(WEXITSTATUS(d.terminate(10)), 0);
+}
+
+// A map made here (a wave, part of the output left black) stored before the
+// start: the GL renderer shows what it says, as OpenCV's remap does.
+TEST(DaemonSurfaceMode, AStoredMapDrivesTheGlRenderer) {
+    TempDir dir;
+    const std::string state = dir.path() + "/state";
+    fs::create_directories(state);
+    vision::surface::WarpMap map;
+    map.content = {640, 360};
+    map.targetRect = {10, 20, 160, 90};
+    map.mapX.create(480, 854, CV_32F);
+    map.mapY.create(480, 854, CV_32F);
+    for (int y = 0; y < 480; ++y)
+        for (int x = 0; x < 854; ++x) {
+            const bool shown = x > 40 && x < 800 && y > 30 && y < 450;
+            map.mapX.at<float>(y, x) = shown ? static_cast<float>((x - 40) * 639.0 / 760 + 6 * std::sin(y * 0.05)) : -1;
+            map.mapY.at<float>(y, x) = shown ? static_cast<float>((y - 30) * 359.0 / 420 + 4 * std::cos(x * 0.03)) : -1;
+        }
+    std::ofstream(state + "/surface_map.yml") << vision::surface::serializeWarpMap(map, 0.25, 0.5);
+    const cv::Mat content = makeContent();
+    ASSERT_TRUE(cv::imwrite(dir.path() + "/content.png", content));
+    DaemonProcess d(dir.path(), writeConfig(dir.path(), "mode = \"surface\"\n", "gl"));
+    if (!d.waitReady(30)) {
+        if (has(d.log(), "display.renderer = \"gl\"")) GTEST_SKIP() << "no GL renderer here: " << d.log();
+        FAIL() << d.log();
+    }
+    Client c(d.socket());
+    json s = c.request({{"cmd", "status"}});
+    EXPECT_EQ(s["mode"], "surface") << s.dump();
+    EXPECT_EQ(s["surface"]["rms_camera_px"], 0.25);
+    EXPECT_EQ(s["surface"]["rms_projector_px"], 0.5);
+    EXPECT_EQ(s["surface"]["target_rect"], json({10, 20, 160, 90}));
+    ASSERT_EQ(c.request({{"cmd", "content"}, {"image", dir.path() + "/content.png"}})["ok"], true);
+    waitFrames(c, 3);
+    ASSERT_EQ(c.request({{"cmd", "snapshot"}, {"dir", dir.path() + "/snap"}})["ok"], true);
+    const cv::Mat output = cv::imread(dir.path() + "/snap/output.png", cv::IMREAD_COLOR);
+    ASSERT_EQ(output.size(), cv::Size(854, 480));
+    cv::Mat expected, diff;
+    cv::remap(content, expected, map.mapX, map.mapY, cv::INTER_LINEAR, cv::BORDER_CONSTANT);
+    expected.setTo(cv::Scalar::all(0), map.mapX < 0);
+    cv::absdiff(output, expected, diff);
+    diff = diff.reshape(1);
+    EXPECT_LT(cv::mean(diff)[0], 1.0);
+    EXPECT_LT(cv::countNonZero(diff > 3), static_cast<int>(diff.total() / 200)) << "pixels off by more than 3";
     EXPECT_EQ(WEXITSTATUS(d.terminate(10)), 0);
 }
 
