@@ -45,6 +45,29 @@ endfunction()
 keystone_test_suite(test_vision vision keystone_vision)
 keystone_test_suite(test_sim sim keystone_sim)
 keystone_test_suite(test_planar planar keystone_sim keystone_vision)
+keystone_test_suite(test_planar_alloc planar_alloc keystone_sim keystone_vision)
+# The mutation check: the accuracy cases run with a part of the tracker
+# broken (tests/planar/tracker_test.cpp, applyMutation) and must fail, so a
+# suite that no longer notices the refinement, the filter or the smoothing
+# fails here.
+if(TARGET test_planar)
+  foreach(mutation_case "refine-off:Scenes/PlanarTracking.MeetsTheGates/5"
+                        "filter-frozen:ParticleFilter.FloatAndFixedConvergeToTheTruth"
+                        "smoothing-off:Scenes/PlanarTracking.MeetsTheGates/0")
+    string(REPLACE ":" ";" parts ${mutation_case})
+    list(GET parts 0 mutation)
+    list(GET parts 1 filter)
+    set(mutation_env KEYSTONE_TRACKER_MUTATION=${mutation})
+    set(mutation_timeout 300)
+    if(CMAKE_CROSSCOMPILING_EMULATOR)
+      list(APPEND mutation_env KEYSTONE_EMULATED=1)
+      set(mutation_timeout 1200)
+    endif()
+    add_test(NAME planar.mutation.${mutation} COMMAND test_planar --gtest_filter=${filter})
+    set_tests_properties(planar.mutation.${mutation} PROPERTIES WILL_FAIL TRUE
+      ENVIRONMENT "${mutation_env}" TIMEOUT ${mutation_timeout})
+  endforeach()
+endif()
 keystone_test_suite(test_drivers drivers keystone_drivers)
 if(TARGET keystone_gl)
   keystone_test_suite(test_gl gl keystone_gl)

@@ -2,7 +2,9 @@
 // drawn for a known plane, so the truth is exact.
 #include <gtest/gtest.h>
 
+#include <cstdlib>
 #include <opencv2/imgproc.hpp>
+#include <string>
 
 #include "sim/evaluation.hpp"
 #include "sim/rig.hpp"
@@ -49,6 +51,9 @@ kv::PlaneState track(const kv::ProCamPair& pair, const kv::Plane& truth, const k
                      kv::FilterScore* last) {
     kv::ParticleFilterConfig cfg;
     cfg.particles = 400;
+    // The mutation check (tests/CMakeLists.txt, planar.mutation.filter-frozen).
+    if (const char* m = std::getenv("KEYSTONE_TRACKER_MUTATION"); m && std::string(m) == "filter-frozen")
+        cfg.sigmaSlope = cfg.sigmaDepth = cfg.initSpreadSlope = cfg.initSpreadDepth = 0;
     kv::ParticleFilter<S> pf(pair, cfg);
     const cv::Mat edges = edgeMap(pair, truth, 0.5);
     const kv::EdgeMapView view{edges.data, edges.cols, edges.rows, static_cast<int>(edges.step[0]), 0.5};
@@ -89,14 +94,23 @@ TEST(ParticleFilter, FloatAndFixedConvergeToTheTruth) {
     kv::PlaneState start = kv::PlaneState::fromPlane(truth);
     start.p += 0.06;
     start.q -= 0.04;
-    start.w *= 1.08;
+    start.w *= 0.86;
+    // The start must be away from the truth: outside the final gate and
+    // hitting few of the edge points, so a filter that does not move fails.
+    ASSERT_GT(ks::cornerErrorPx(pair, start.toPlane(), truth), 3.0);
+    {
+        kv::ParticleFilter<float> probe(pair, {});
+        const cv::Mat edges = edgeMap(pair, truth, 0.5);
+        const kv::EdgeMapView view{edges.data, edges.cols, edges.rows, static_cast<int>(edges.step[0]), 0.5};
+        ASSERT_LT(probe.hitsFor(start, view), probe.hitsFor(kv::PlaneState::fromPlane(truth), view) * 8 / 10);
+    }
     kv::FilterScore sf, sq;
     const kv::PlaneState f = track<float>(pair, truth, start, 25, &sf);
     const kv::PlaneState q = track<kv::Q16>(pair, truth, start, 25, &sq);
-    // Edge-map resolution is 2 camera px: the filter gets within its basin,
-    // the refinement does the rest.
-    EXPECT_LT(ks::cornerErrorPx(pair, f.toPlane(), truth), 2.0);
-    EXPECT_LT(ks::cornerErrorPx(pair, q.toPlane(), truth), 2.0);
+    // Edge-map resolution is 2 camera px: from 3+ px away the filter gets
+    // within its basin, the refinement does the rest.
+    EXPECT_LT(ks::cornerErrorPx(pair, f.toPlane(), truth), 1.0);
+    EXPECT_LT(ks::cornerErrorPx(pair, q.toPlane(), truth), 1.0);
     EXPECT_GT(sf.best, 0.9);
     EXPECT_GT(sq.best, 0.9);
     // Same random stream, nearly the same arithmetic: the two builds agree.

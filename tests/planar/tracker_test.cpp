@@ -7,6 +7,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <numeric>
+#include <optional>
 #include <string>
 #include <tuple>
 #include <vector>
@@ -14,6 +15,7 @@
 #include "sim/evaluation.hpp"
 #include "sim/scenario.hpp"
 #include "vision/planar/tracker.hpp"
+#include "vision/rectangle.hpp"
 
 namespace kv = keystone::vision;
 namespace ks = keystone::sim;
@@ -30,12 +32,25 @@ struct RunFigures {
     bool alwaysInside = true;
     double worstArea = 1e9;
     std::vector<kv::Plane> planes;  // per frame (empty plane when not tracking)
+    // Mean frame-to-frame motion of the content rectangle's corners in
+    // projector px: as shown (smoothed), and as the raw tracked plane would
+    // put them.
+    double jitterShown = 0;
+    double jitterRaw = 0;
 };
+
+double quadMotion(const kv::Quad2& a, const kv::Quad2& b) {
+    double sum = 0;
+    for (size_t i = 0; i < 4; ++i) sum += (a[i] - b[i]).norm();
+    return sum / 4;
+}
 
 // The mutation check (tests/CMakeLists.txt, planar.mutation.*): with
 // KEYSTONE_TRACKER_MUTATION set, a part of the tracker is broken through its
 // configuration and the accuracy cases must fail. An unknown name exits 0,
 // which the mutation tests (WILL_FAIL) count as a failure of the check.
+// (The frozen filter is checked on ParticleFilter.FloatAndFixedConverge-
+// ToTheTruth: these 45-frame scenes did not notice it.)
 void applyMutation(kv::TrackerConfig* cfg) {
     const char* env = std::getenv("KEYSTONE_TRACKER_MUTATION");
     if (!env || !*env) return;
@@ -45,6 +60,8 @@ void applyMutation(kv::TrackerConfig* cfg) {
     } else if (m == "filter-frozen") {
         cfg->filter.sigmaSlope = 0;  // the particles never move
         cfg->filter.sigmaDepth = 0;
+        cfg->filter.initSpreadSlope = 0;
+        cfg->filter.initSpreadDepth = 0;
         cfg->shiftFilterOntoRefinement = false;
     } else if (m == "smoothing-off") {
         cfg->smoothing.enabled = false;
@@ -61,6 +78,8 @@ RunFigures run(const ks::Scenario& scene, kv::FilterScalar scalar) {
     kv::PlanarTracker tracker(scene.rig.pair(), cfg);
     RunFigures f;
     f.frames = scene.frameCount();
+    std::optional<kv::Quad2> lastShown, lastRaw;
+    int moves = 0;
     for (int i = 0; i < scene.frameCount(); ++i) {
         const auto result = tracker.process(scene.renderFrame(i), i / scene.frameRate);
         const kv::Plane truth = scene.truthPlane(i);
@@ -77,6 +96,19 @@ RunFigures run(const ks::Scenario& scene, kv::FilterScalar scalar) {
         f.worstAspect = std::max(f.worstAspect, q.aspectError);
         f.alwaysInside = f.alwaysInside && q.insideProjector;
         f.worstArea = std::min(f.worstArea, q.areaRatio);
+        const auto raw = kv::computeCorrection(scene.rig.pair(), *result.plane, cfg.contentWidth, cfg.contentHeight,
+                                               cfg.greenFramePx);
+        if (raw && lastShown && lastRaw) {
+            f.jitterShown += quadMotion(result.correction->projRect, *lastShown);
+            f.jitterRaw += quadMotion(raw->projRect, *lastRaw);
+            ++moves;
+        }
+        lastShown = result.correction->projRect;
+        lastRaw = raw ? std::optional<kv::Quad2>(raw->projRect) : std::nullopt;
+    }
+    if (moves) {
+        f.jitterShown /= moves;
+        f.jitterRaw /= moves;
     }
     return f;
 }
@@ -93,11 +125,18 @@ double percentile(std::vector<double> v, double p) {
 
 }  // namespace
 
-// (scenario, camera width, camera height, noise sigma)
-class PlanarTracking : public ::testing::TestWithParam<std::tuple<std::string, int, int, double>> {};
+// (scenario, camera width, camera height, noise sigma, gates: corner error
+// mean px, angle error median and 95th percentile deg). Each gate is about
+// three times the case's own figure (README, "Accuracy gates"), so that a
+// tracker a few times worse fails.
+struct Gates {
+    double cornerMean, angleMedian, angleP95;
+};
+class PlanarTracking
+    : public ::testing::TestWithParam<std::tuple<std::string, int, int, double, Gates>> {};
 
 TEST_P(PlanarTracking, MeetsTheGates) {
-    const auto& [name, width, height, noise] = GetParam();
+    const auto& [name, width, height, noise, gates] = GetParam();
     ks::ScenarioOptions options;
     options.cameraWidth = width;
     options.cameraHeight = height;
@@ -108,27 +147,32 @@ TEST_P(PlanarTracking, MeetsTheGates) {
     const RunFigures f = run(scene, kv::FilterScalar::Float);
 
     EXPECT_GE(f.tracked, static_cast<int>(0.98 * f.judged)) << "tracked " << f.tracked << " of " << f.judged;
-    const double cornerGate = width >= 640 ? 0.5 : 1.0;
-    EXPECT_LT(mean(f.cornerErrors), cornerGate);
-    EXPECT_LT(percentile(f.angleErrors, 0.5), 1.0);
-    EXPECT_LT(percentile(f.angleErrors, 0.95), 3.0);
+    EXPECT_LT(mean(f.cornerErrors), gates.cornerMean);
+    EXPECT_LT(percentile(f.angleErrors, 0.5), gates.angleMedian);
+    EXPECT_LT(percentile(f.angleErrors, 0.95), gates.angleP95);
+    // On a still projector the picture must be steadier than the raw
+    // tracking: the smoothing removes at least half of its jitter.
+    if (name == "still") {
+        EXPECT_LT(f.jitterShown, 0.5 * f.jitterRaw) << "raw " << f.jitterRaw;
+    }
     EXPECT_LT(f.worstAspect, 0.01);
     EXPECT_TRUE(f.alwaysInside);
     EXPECT_GE(f.worstArea, 0.9);
-    std::printf("[ figures  ] %s %dx%d noise %.0f: tracked %d/%d, corner error mean %.3f px, angle median %.2f p95 %.2f deg\n",
+    std::printf("[ figures  ] %s %dx%d noise %.0f: tracked %d/%d, corner error mean %.3f px, angle median %.2f p95 %.2f "
+                "deg, jitter %.3f (raw %.3f) px\n",
                 name.c_str(), width, height, noise, f.tracked, f.judged, mean(f.cornerErrors),
-                percentile(f.angleErrors, 0.5), percentile(f.angleErrors, 0.95));
+                percentile(f.angleErrors, 0.5), percentile(f.angleErrors, 0.95), f.jitterShown, f.jitterRaw);
 }
 
 INSTANTIATE_TEST_SUITE_P(Scenes, PlanarTracking,
-                         ::testing::Values(std::make_tuple("still", 640, 480, 2.0),
-                                           std::make_tuple("sweep", 640, 480, 2.0),
-                                           std::make_tuple("tremor", 640, 480, 5.0),
-                                           std::make_tuple("handheld", 640, 480, 2.0),
-                                           std::make_tuple("pan", 640, 480, 10.0),
-                                           std::make_tuple("distance", 320, 240, 2.0),
-                                           std::make_tuple("handheld", 320, 240, 5.0),
-                                           std::make_tuple("sweep", 320, 240, 5.0)));
+                         ::testing::Values(std::make_tuple("still", 640, 480, 2.0, Gates{0.033, 0.12, 0.21}),
+                                           std::make_tuple("sweep", 640, 480, 2.0, Gates{0.033, 0.45, 0.78}),
+                                           std::make_tuple("tremor", 640, 480, 5.0, Gates{0.07, 0.33, 0.6}),
+                                           std::make_tuple("handheld", 640, 480, 2.0, Gates{0.036, 0.48, 0.78}),
+                                           std::make_tuple("pan", 640, 480, 10.0, Gates{0.12, 0.54, 1.5}),
+                                           std::make_tuple("distance", 320, 240, 2.0, Gates{0.05, 0.69, 1.17}),
+                                           std::make_tuple("handheld", 320, 240, 5.0, Gates{0.087, 0.9, 1.8}),
+                                           std::make_tuple("sweep", 320, 240, 5.0, Gates{0.078, 0.6, 1.7})));
 
 TEST(PlanarTracking, FixedPointAgreesWithFloat) {
     ks::ScenarioOptions options;

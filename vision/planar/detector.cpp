@@ -186,12 +186,24 @@ Evaluation evaluate(const Quad2& q, const cv::Mat& dilated, const cv::Mat& chrom
 
 std::optional<Detection> detectGreenFrame(const cv::Mat& edges, const cv::Mat& dilated, const cv::Mat& chroma,
                                           double scale, const DetectorConfig& cfg) {
+    auto c = detectGreenFrameCandidates(edges, dilated, chroma, scale, cfg, 1);
+    if (c.empty()) return std::nullopt;
+    return c.front();
+}
+
+std::vector<Detection> detectGreenFrameCandidates(const cv::Mat& edges, const cv::Mat& dilated, const cv::Mat& chroma,
+                                                  double scale, const DetectorConfig& cfg, int maxCandidates) {
     std::vector<cv::Vec4i> segments;
     const double minLen = cfg.minSideFraction * std::min(edges.cols, edges.rows) * 0.5;
     cv::HoughLinesP(edges, segments, 1, std::numbers::pi / 180, cfg.houghThreshold, minLen, 4);
     const std::vector<Line> lines = mergeSegments(segments, cfg.maxLines);
     const int n = static_cast<int>(lines.size());
-    std::optional<Detection> best;
+    std::vector<Detection> best;
+    auto same = [](const Detection& a, const Detection& b) {
+        for (size_t c = 0; c < 4; ++c)
+            if ((a.corners[c] - b.corners[c]).norm() > 4.0) return false;
+        return true;
+    };
     // Every four lines, each of the three ways to pair them into opposite sides.
     for (int i = 0; i < n; ++i)
         for (int j = i + 1; j < n; ++j)
@@ -225,13 +237,19 @@ std::optional<Detection> detectGreenFrame(const cv::Mat& edges, const cv::Mat& d
                         }
                         // Prefer the best-supported, then the largest (outer) quad.
                         const double score = e.score + 0.1 * std::abs(area) / (edges.cols * edges.rows);
-                        if (!best || score > best->score) {
-                            Detection d;
-                            for (int c = 0; c < 4; ++c)
-                                d.corners[static_cast<size_t>(c)] = (q[static_cast<size_t>(c)].array() + 0.5) / scale - 0.5;
-                            d.score = score;
-                            best = d;
+                        Detection d;
+                        for (int c = 0; c < 4; ++c)
+                            d.corners[static_cast<size_t>(c)] = (q[static_cast<size_t>(c)].array() + 0.5) / scale - 0.5;
+                        d.score = score;
+                        auto twin = std::find_if(best.begin(), best.end(), [&](const Detection& b) { return same(b, d); });
+                        if (twin != best.end()) {
+                            if (twin->score < score) *twin = d;
+                        } else {
+                            best.push_back(d);
                         }
+                        std::sort(best.begin(), best.end(),
+                                  [](const Detection& a, const Detection& b) { return a.score > b.score; });
+                        if (static_cast<int>(best.size()) > maxCandidates) best.resize(static_cast<size_t>(maxCandidates));
                     }
                 }
     return best;

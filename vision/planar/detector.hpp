@@ -9,6 +9,7 @@
 #pragma once
 
 #include <optional>
+#include <vector>
 #include <opencv2/core.hpp>
 
 #include "vision/region.hpp"
@@ -39,5 +40,12 @@ struct Detection {
 // excess; all at `scale` times the camera resolution.
 std::optional<Detection> detectGreenFrame(const cv::Mat& edges, const cv::Mat& dilated, const cv::Mat& chroma,
                                           double scale, const DetectorConfig& config = {});
+
+// The best `maxCandidates` quadrangles, best first, no two with all four
+// corners within a few pixels of each other: the caller verifies them in
+// turn (a green poster beside the frame can make a larger quadrangle that
+// passes these tests but not the calibration's).
+std::vector<Detection> detectGreenFrameCandidates(const cv::Mat& edges, const cv::Mat& dilated, const cv::Mat& chroma,
+                                                  double scale, const DetectorConfig& config, int maxCandidates);
 
 }  // namespace keystone::vision

@@ -1,9 +1,11 @@
 // The green-frame edge map: Canny over the frame's green chroma, so that
 // edges of the wall (door edges, picture frames, texture) which have no
-// green excess never reach the detector or the particle filter.
+// green excess never reach the detector or the particle filter. Computed
+// without allocation once the buffers have their size (the first frame).
 #pragma once
 
 #include <opencv2/core.hpp>
+#include <vector>
 
 #include "vision/planar/particle_filter.hpp"
 
@@ -43,10 +45,14 @@ public:
     }
 
 private:
+    void detectEdges();
+    void dilateEdges();
+
     EdgeConfig config_;
     double scale_ = 1.0;
     double frameWidthPx_ = 1e9;
-    cv::Mat chroma_, edges_, dilated_, kernel_;
+    cv::Mat chroma_, edges_, dilated_, magnitude_, rowMax_;
+    std::vector<int> stack_;
 };
 
 }  // namespace keystone::vision

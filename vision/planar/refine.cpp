@@ -3,6 +3,7 @@
 #include <Eigen/Dense>
 #include <algorithm>
 #include <cmath>
+#include <functional>
 #include <limits>
 
 #include "vision/homography.hpp"
@@ -49,6 +50,7 @@ EdgeRefiner::EdgeRefiner(const ProCamPair& pair, RefineConfig config) : pair_(pa
     points_.reserve(n4);
     for (auto* v : {&residual_, &absResidual_, &sorted_}) v->reserve(n4);
     inView_.assign(4, 0);
+    found_.assign(n4, 2);
     const size_t longest = static_cast<size_t>(2 * profileHalf(config, std::max(config.searchPx, config.finalSearchPx)) + 1);
     profile_.reserve(longest);
     albedo_.reserve(longest);
@@ -143,6 +145,7 @@ bool EdgeRefiner::observeRidge(double bandPx, int half, double searchPx, double*
 int EdgeRefiner::observe(const cv::Mat& bgr, const PlaneState& state, double searchPx) {
     observations_.clear();
     std::fill(inView_.begin(), inView_.end(), 0);
+    std::fill(found_.begin(), found_.end(), uint8_t{2});
     const Eigen::Matrix3d H = planeInducedHomography(pair_, state.toPlane());
     const auto& cam = pair_.camera;
     const double plateau = kPlateau;
@@ -173,12 +176,14 @@ int EdgeRefiner::observe(const cv::Mat& bgr, const PlaneState& state, double sea
         }
         if (!inside) continue;
         ++inView_[static_cast<size_t>(sampleSide_[s])];
+        found_[s] = 0;
         if (thin) {
             double crossing = 0;
             int line = 0;
             if (!observeRidge(bandPx, half, searchPx, &crossing, &line)) continue;
             const Eigen::Vector2d edge = c0 + (crossing * kStep) * normal;
             observations_.push_back({cam.undistort(edge), sampleSide_[s], 2 * sampleSide_[s] + line});
+            found_[s] = 1;
             continue;
         }
         // Steepest drop from inside (green) to outside (wall) within the
@@ -244,8 +249,30 @@ int EdgeRefiner::observe(const cv::Mat& bgr, const PlaneState& state, double sea
         if (std::isnan(crossing)) continue;
         const Eigen::Vector2d edge = c0 + (crossing * kStep) * normal;
         observations_.push_back({cam.undistort(edge), sampleSide_[s], 2 * sampleSide_[s]});
+        found_[s] = 1;
     }
     return static_cast<int>(observations_.size());
+}
+
+void EdgeRefiner::countGaps(RefineResult* result) const {
+    // A gap: at least three points in a row in view with no band, with the
+    // band found before and after it on the same side.
+    const int perSide = config_.pointsPerSide;
+    for (int side = 0; side < 4; ++side) {
+        int gaps = 0, run = 0;
+        bool seen = false;
+        for (int i = 0; i < perSide; ++i) {
+            const uint8_t f = found_[static_cast<size_t>(side * perSide + i)];
+            if (f == 1) {
+                if (seen && run >= 3) ++gaps;
+                seen = true;
+                run = 0;
+            } else if (f == 0) {
+                ++run;
+            }
+        }
+        result->sideGaps[static_cast<size_t>(side)] = gaps;
+    }
 }
 
 void EdgeRefiner::rejectOffLine() {
@@ -370,6 +397,7 @@ RefineResult EdgeRefiner::refine(const cv::Mat& bgr, const PlaneState& initial) 
     PlaneState s = initial;
     if (observe(bgr, s, config_.searchPx) < 12 || !fit(&s, config_.iterations)) return result;
     if (observe(bgr, s, config_.finalSearchPx) < 12) return result;
+    countGaps(&result);
     rejectOffLine();
     if (!fit(&s, config_.iterations)) return result;
     // Huber weights bound an outlier's pull but do not remove it; a few
@@ -400,16 +428,20 @@ RefineResult EdgeRefiner::refine(const cv::Mat& bgr, const PlaneState& initial) 
             sum += residual_[i] * residual_[i];
         }
     }
+    // Coverage of the sides: a side mostly off the camera's view does not
+    // count; of those in view, the worst of the best three must be covered
+    // (three sides fix the plane, so a hand or a poster over the fourth does
+    // not stop it, while a candidate with two wrong sides fails).
     const int perSide = config_.pointsPerSide;
-    result.minSideFraction = 1.0;
+    std::array<double, 4> coverage{};
+    int inViewSides = 0;
     for (size_t side = 0; side < 4; ++side) {
-        // A side mostly off the camera's view does not count against the
-        // plane; one in view must be covered.
         if (inView_[side] < perSide / 4) continue;
-        const double f = static_cast<double>(result.sideInliers[side]) / inView_[side];
-        result.minSideFraction = std::min(result.minSideFraction, f);
+        coverage[static_cast<size_t>(inViewSides++)] = static_cast<double>(result.sideInliers[side]) / inView_[side];
         if (result.sideInliers[side] >= perSide / 4) ++result.sidesSeen;
     }
+    std::sort(coverage.begin(), coverage.begin() + inViewSides, std::greater<>());
+    result.minSideFraction = inViewSides ? coverage[static_cast<size_t>(std::min(inViewSides, 3) - 1)] : 0.0;
     result.points = static_cast<int>(observations_.size());
     result.rmsPx = result.inliers ? std::sqrt(sum / result.inliers) : 0;
     result.fraction = static_cast<double>(result.inliers) / static_cast<double>(samples_.size());

@@ -65,10 +65,15 @@ struct RefineResult {
     double rmsPx = 0;     // of the inliers
     double fraction = 0;  // inliers / points sampled
     std::array<int, 4> sideInliers{};  // per side (top, right, bottom, left)
-    // The smallest of the per-side inlier fractions over the sides that
-    // were in view, and how many sides had at least a quarter of theirs.
+    // Of the sides in view, the inlier fraction of the worst of the best
+    // three, and how many sides had at least a quarter of their points.
     double minSideFraction = 0;
     int sidesSeen = 0;
+    // Along each side in view, the runs of points where no band was found
+    // between points where it was: a hand makes one, a DLP projector's
+    // colour fields under a short rolling-shutter exposure (green only in
+    // bands of rows) make several on the left and right sides.
+    std::array<int, 4> sideGaps{};
 };
 
 class EdgeRefiner {
@@ -85,6 +90,7 @@ private:
     };
 
     // Finds the edge along the predicted sides; returns the number found.
+    void countGaps(RefineResult* result) const;
     int observe(const cv::Mat& bgr, const PlaneState& state, double searchPx);
     bool fit(PlaneState* state, int iterations);
     // The observation's line in undistorted camera pixels for a state.
@@ -114,6 +120,7 @@ private:
     std::vector<double> albedo_;
     std::vector<double> residual_, absResidual_, sorted_;
     std::vector<int> inView_;  // per side: samples whose profile was inside the image
+    std::vector<uint8_t> found_;  // per sample, last pass: 0 in view, no band; 1 band found; 2 out of view
     float linear_[256];
 };
 

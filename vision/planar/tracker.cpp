@@ -1,5 +1,7 @@
 #include "vision/planar/tracker.hpp"
 
+#include <bit>
+
 #include "vision/homography.hpp"
 #include "vision/region.hpp"
 
@@ -76,20 +78,22 @@ void PlanarTracker::reset() {
 std::optional<PlaneState> PlanarTracker::search(const cv::Mat& bgr) {
     DetectorConfig detector = config_.detector;
     detector.bandPx = edges_.frameWidth() * edges_.scale();
-    const auto detection =
-        detectGreenFrame(edges_.edges(), edges_.dilated(), edges_.chroma(), edges_.scale(), detector);
-    if (!detection) return std::nullopt;
-    // Initial plane from the detected corners by the 3D recovery of Part 3.
-    const double W = pair_.projector.width, H = pair_.projector.height;
-    const Quad2 proj = {Eigen::Vector2d(-0.5, -0.5), Eigen::Vector2d(W - 0.5, -0.5), Eigen::Vector2d(W - 0.5, H - 0.5),
-                        Eigen::Vector2d(-0.5, H - 0.5)};
-    Quad2 cam;
-    for (size_t i = 0; i < 4; ++i) cam[i] = pair_.camera.undistort(detection->corners[i]);
-    const Region3D region = recoverRegion(pair_, cam, proj);
-    if (!(region.plane.n.z() > 0.2) || !(region.plane.d > 0)) return std::nullopt;
-    const RefineResult refined = refiner_.refine(bgr, PlaneState::fromPlane(region.plane));
-    if (!verified(refined)) return std::nullopt;
-    return refined.state;
+    const std::vector<Detection> candidates = detectGreenFrameCandidates(
+        edges_.edges(), edges_.dilated(), edges_.chroma(), edges_.scale(), detector, config_.lockCandidates);
+    // Each candidate, best first, until one is what the calibration predicts.
+    for (const Detection& detection : candidates) {
+        // Initial plane from the detected corners by the 3D recovery of Part 3.
+        const double W = pair_.projector.width, H = pair_.projector.height;
+        const Quad2 proj = {Eigen::Vector2d(-0.5, -0.5), Eigen::Vector2d(W - 0.5, -0.5), Eigen::Vector2d(W - 0.5, H - 0.5),
+                            Eigen::Vector2d(-0.5, H - 0.5)};
+        Quad2 cam;
+        for (size_t i = 0; i < 4; ++i) cam[i] = pair_.camera.undistort(detection.corners[i]);
+        const Region3D region = recoverRegion(pair_, cam, proj);
+        if (!(region.plane.n.z() > 0.2) || !(region.plane.d > 0)) continue;
+        const RefineResult refined = refiner_.refine(bgr, PlaneState::fromPlane(region.plane));
+        if (verified(refined)) return refined.state;
+    }
+    return std::nullopt;
 }
 
 void PlanarTracker::finish(const PlaneState& s, double timestamp, TrackResult* out) {
@@ -124,6 +128,9 @@ TrackResult PlanarTracker::process(const cv::Mat& bgr, double timestamp) {
         const PlaneState estimate = filter_->estimate();
         filter_->resample();
         const RefineResult refined = refiner_.refine(bgr, estimate);
+        const bool banded = refined.sideGaps[1] >= 2 && refined.sideGaps[3] >= 2;
+        bandedHistory_ = ((bandedHistory_ << 1) | (banded ? 1u : 0u)) & 0xffu;
+        out.exposureInterference = std::popcount(bandedHistory_) >= 5;
         const bool good = refined.ok && refined.fraction >= config_.minInlierFraction &&
                           refined.minSideFraction >= config_.trackSideFraction;
         out.filterScore = score.best;

@@ -48,6 +48,7 @@ struct TrackerConfig {
     double lockSideFraction = 0.5;
     double lockRmsPx = 0.5;
     double trackSideFraction = 0.25;
+    int lockCandidates = 4;  // detector quadrangles verified per searching frame
     // Move the particle cloud onto each frame's refined plane (off only to
     // check that the tests notice a filter that does not follow).
     bool shiftFilterOntoRefinement = true;
@@ -68,6 +69,10 @@ struct TrackResult {
     int edgePoints = 0;
     double residualPx = 0;
     int sidesSeen = 0;               // sides the refinement found the band on
+    // The camera's exposure and the projector's colour sequence interfere:
+    // the band is seen only in bands of rows (several gaps along both the
+    // left and the right side) on most of the last frames. For `status`.
+    bool exposureInterference = false;
 };
 
 // The filter core behind a scalar-independent face.
@@ -112,6 +117,7 @@ private:
     std::optional<Correction> lastCorrection_;
     TrackState state_ = TrackState::Searching;
     int badFrames_ = 0;
+    unsigned bandedHistory_ = 0;  // one bit a frame, newest lowest: the band seen only in bands of rows
     double lastTimestamp_ = 0;
     bool haveTimestamp_ = false;
 };
