@@ -64,6 +64,7 @@ INSTANTIATE_TEST_SUITE_P(
         GateCase{"hand", "hold", "hand", 24},
         GateCase{"photon_bayer_hot", "hold", "bayer,photon=6000,read_noise=4,hot,vignetting=0.3,noise=0", 24},
         GateCase{"dlp_rolling", "hold", "dlp,exposure=4,readout=28", 24},
+        GateCase{"frame2px_320_webcam", "hold", "frame_px=2,size=320x240,webcam", 24},
         // 320x240: the issue asks for the figures there; the angle is what
         // 0.04 px of corner error makes at that size.
         GateCase{"frame3px_320", "hold", "frame_px=3,size=320x240", 24, {0.98, 0.3, 0.9, 1.1}},
