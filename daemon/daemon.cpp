@@ -402,6 +402,7 @@ void Daemon::processFrame(const drivers::Frame& frame) {
         trace_->flush();
     }
     lastMs_ = ms;
+    exposureInterference_ = ran && result.exposureInterference;
     ++framesProcessed_;
     ++framesThisSecond_;
     if (!ready_) {

@@ -121,6 +121,7 @@ private:
     uint64_t secondStartUsec_ = 0;
     double frameRate_ = 0;
     double lastMs_ = 0;
+    bool exposureInterference_ = false;  // the tracker sees the projector's colour fields in bands
 };
 
 }  // namespace keystone::daemon

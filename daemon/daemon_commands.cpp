@@ -78,6 +78,10 @@ nlohmann::json Daemon::status() const {
     if (sourceEnded_) j["source_ended"] = true;
     if (!calibrationProblem_.empty()) j["calibration_error"] = calibrationProblem_;
     if (!frameSizeProblem_.empty()) j["frame_size_error"] = frameSizeProblem_;
+    // The camera's exposure beats against the projector's colour sequence
+    // (green seen in bands of rows): a longer exposure, or one a multiple of
+    // the projector's cycle, removes it.
+    if (exposureInterference_) j["exposure_interference"] = true;
     // Tracking: the live plane and pre-warp. Paused: the correction being
     // held. Searching: none (what is projected is the last good one, if any,
     // but it no longer describes the wall).

@@ -12,6 +12,9 @@
 #include <string>
 
 #include "sim/envelope.hpp"
+#include "sim/evaluation.hpp"
+#include "sim/scenario.hpp"
+#include "vision/planar/tracker.hpp"
 
 namespace ks = keystone::sim;
 
@@ -76,3 +79,29 @@ INSTANTIATE_TEST_SUITE_P(
                  {0.0, 0.3, 0.5, 1.5}}),
     [](const ::testing::TestParamInfo<GateCase>& param) { return std::string(param.param.name); });
 
+
+namespace {
+
+// Frames on which the tracker says the exposure beats against the
+// projector's colour fields (the daemon's status shows it).
+int interferenceFrames(const std::string& effects) {
+    cv::setNumThreads(1);
+    ks::ScenarioOptions options;
+    options.frames = 24;
+    options.seed = 7;
+    options.effects = effects;
+    const ks::Scenario scene = ks::makeScenario("hold", options);
+    keystone::vision::PlanarTracker tracker(scene.rig.pair(), ks::trackerConfigFor(scene));
+    int flagged = 0;
+    for (int i = 0; i < scene.frameCount(); ++i)
+        flagged += tracker.process(scene.renderFrame(i), scene.timestamp(i)).exposureInterference;
+    return flagged;
+}
+
+}  // namespace
+
+// The flag must not be raised without a colour sequence. (On the
+// simulator's DLP sequences, 1-4 ms exposures with a rolling shutter, it is
+// not raised either: the band is found on every row, only fainter in the
+// colour fields; detecting that needs the band's strength along the sides.)
+TEST(EffectGates, APlainProjectorRaisesNoInterference) { EXPECT_EQ(interferenceFrames(""), 0); }
