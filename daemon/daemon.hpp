@@ -168,6 +168,7 @@ private:
     uint64_t secondStartUsec_ = 0;
     double frameRate_ = 0;
     double lastMs_ = 0;
+    bool exposureInterference_ = false;  // the tracker sees the projector's colour fields in bands
 
     // state.json writes, coalesced: one on the worker at a time, and one
     // more after it when the state changed meanwhile.

@@ -47,7 +47,10 @@ struct RefineConfig {
     double searchPx = 6.0;       // first pass: how far along the normal to look, camera px
     double finalSearchPx = 2.0;  // second pass, around the first pass's fit
     double minStep = 0.05;       // linear-light green excess step an edge needs (0..1)
-    double maxAlbedoChange = 0.25;  // of R+B across the edge, relative
+    // Of R+B across the edge, relative: a green object (R+B near nothing
+    // under it) fails by far; MJPEG's 4:2:0 chroma and 8x8 blocks spread
+    // the content's R+B over the band by up to half, which must pass.
+    double maxAlbedoChange = 0.6;
     double maxPlateauVariation = 0.3;  // of the step, on either side of the edge
     double gamma = 2.2;          // camera transfer curve
     double huberPx = 0.4;
@@ -65,10 +68,15 @@ struct RefineResult {
     double rmsPx = 0;     // of the inliers
     double fraction = 0;  // inliers / points sampled
     std::array<int, 4> sideInliers{};  // per side (top, right, bottom, left)
-    // The smallest of the per-side inlier fractions over the sides that
-    // were in view, and how many sides had at least a quarter of theirs.
+    // Of the sides in view, the inlier fraction of the worst of the best
+    // three, and how many sides had at least a quarter of their points.
     double minSideFraction = 0;
     int sidesSeen = 0;
+    // Along each side in view, the runs of points where no band was found
+    // between points where it was: a hand makes one, a DLP projector's
+    // colour fields under a short rolling-shutter exposure (green only in
+    // bands of rows) make several on the left and right sides.
+    std::array<int, 4> sideGaps{};
 };
 
 class EdgeRefiner {
@@ -85,6 +93,7 @@ private:
     };
 
     // Finds the edge along the predicted sides; returns the number found.
+    void countGaps(RefineResult* result) const;
     int observe(const cv::Mat& bgr, const PlaneState& state, double searchPx);
     bool fit(PlaneState* state, int iterations);
     // The observation's line in undistorted camera pixels for a state.
@@ -114,6 +123,7 @@ private:
     std::vector<double> albedo_;
     std::vector<double> residual_, absResidual_, sorted_;
     std::vector<int> inView_;  // per side: samples whose profile was inside the image
+    std::vector<uint8_t> found_;  // per sample, last pass: 0 in view, no band; 1 band found; 2 out of view
     float linear_[256];
 };
 
