@@ -19,13 +19,46 @@ renderer's warp to an image.
 
 # COMMANDS
 
-*sim* *--scenario* _NAME_ *--out* _DIR_ [*--size* _WxH_] [*--frames* _N_] [*--noise* _S_] [*--seed* _N_]
+*sim* *--scenario* _NAME_ *--out* _DIR_ [*--size* _WxH_] [*--frames* _N_] [*--noise* _S_] [*--seed* _N_] [*--effects* _LIST_]
 	Write a simulated replay scene into _DIR_ (calibration.yml, scene.yml,
 	frames/, truth.jsonl) from the virtual projector-camera rig.
 	*--scenario* names the motion (*keystone-tool sim --list* lists them),
 	*--size* the camera image (16..8192 each way), *--frames* the length
 	(default: the scenario's), *--noise* the camera noise in grey levels
-	(0..100), *--seed* the random seed.
+	(0..100), *--seed* the random seed. *--effects* turns on the
+	simulator's camera, projector and room effects and sets its geometry,
+	as _name[=value],..._ (*keystone-tool sim --help* lists them: sensor and
+	ISP, JPEG, rolling shutter, DLP colour sequence, room light, lens,
+	distance and angles).
+
+*envelope* [*--out* _DIR_] [*--quick*] [*--frames* _N_] [*--jobs* _N_]
+	Sweep the planar tracker over its operating envelope, one knob at a
+	time from a nominal point plus combined worst cases and cells outside
+	the promise, and write envelope.md, .csv, .json and .png into _DIR_.
+	*--quick* runs a few frames a cell, *--frames* sets the frames a cell,
+	*--jobs* the cells run at once.
+
+*detect-checkerboard* _IMAGE_ *--inner* _COLSxROWS_ [*--json*] [*--draw* _OUT.png_]
+	Find the checkerboard's inner corners in _IMAGE_ and label them,
+	row-major from the top-left inner corner as the camera sees it.
+	*--inner* is the count of inner corners; *--json* prints {"found",
+	"corners", "ms"}; *--draw* writes the corners, labels and mesh.
+
+*fit-surface* *--capture* _IMG_ *--inner* _COLSxROWS_ *--proj-corners* _FILE.json_ *--projector* _WxH_ *--content* _WxH_ *--out* _MAP.yml_ [*--draw* _OUT.png_]
+	Fit the camera-projector mapping of a non-planar surface from a
+	photograph (*--capture*) of the projected checkerboard whose inner
+	corners in projector pixels are in *--proj-corners*, choose the
+	largest rectangle of the *--content* aspect the viewer sees, and write
+	the warp map (map_x, map_y at the *--projector* size, target_rect) to
+	*--out* atomically. *--draw* writes the mesh, coverage and rectangle.
+
+*calibrate-camera* _IMAGE_... *--inner* _COLSxROWS_ *--square* _METRES_ *--out* _FILE.yml_ [*--json*]
+	Calibrate the camera's intrinsics from photographs of a printed
+	checkerboard with *--inner* inner corners and squares of *--square*
+	metres; images that do not fit are dropped with a message. The camera
+	keys of the calibration file *--out* are written atomically, its other
+	keys kept. *--json* prints {"rms_px", "camera_matrix",
+	"camera_distortion", "images_used", "images_rejected"}.
 
 *demo* [*--out* _DIR_] [*--scenario* _NAME_] [*--frames* _N_]
 	Run the daemon's pipeline in a closed loop on the simulated rig and

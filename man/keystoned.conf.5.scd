@@ -35,19 +35,30 @@ The packaged file is a conffile: an upgrade keeps your edits.
 *max_clients* = _N_
 	Control connections served at once, 1..1024. Default: 16.
 
+*max_clients_per_uid* = _N_
+	At most this many control clients of one user (default 8, 1..1024).
+
+*idle_timeout* = _SECONDS_
+	A control client that sends nothing for this long is closed (default
+	60, 0 never); subscribers and clients waiting for a reply are exempt.
+
+*worker_queue* = _N_
+	Jobs the file worker (snapshots, recordings, state writes, decoding)
+	may hold; a request beyond it is answered *busy* (default 16, 1..1024).
+
 *watchdog* = _BOOL_
 	Ping the systemd watchdog (WatchdogSec= of the unit). Default: true.
 
 # [camera]
 
-*source* = "v4l2" | "sim" | "replay"
+*source* = "v4l2" | "libcamera" | "sim" | "replay"
 	Where camera frames come from: a V4L2 device (a USB UVC camera), the
 	simulated rig, or a recorded scene directory.
 
 *device* = _PATH_
 	The V4L2 device, e.g. _/dev/video0_ (*keystoned --list-cameras*).
 
-*pixel_format* = "auto" | "yuyv" | "mjpeg"
+*pixel_format* = "auto" | "yuyv" | "mjpeg" | "nv12" | "grey" | "yuv420"
 	The V4L2 capture format; *auto* takes what the camera offers.
 
 *replay_dir* = _DIR_
@@ -58,6 +69,23 @@ The packaged file is a conffile: an upgrade keeps your edits.
 
 *frame_rate* = _FPS_
 	The camera frame rate, 1..240.
+
+*id* = _ID_
+	The libcamera camera to open (as *keystoned --list-cameras* lists it);
+	the first one when not set.
+
+*settle_s* = _SECONDS_
+	Exposure, gain and white balance settle this long after the camera
+	starts, then are locked at the values reached (default 2, 0..60).
+
+*projector_refresh_hz* = _HZ_
+	The projector's refresh rate: the exposure is chosen as a whole number
+	of its periods, so a DLP colour sequence shows no bands (0: not set).
+
+*controls* = { _NAME_ = _VALUE_, ... }
+	V4L2 controls by the names *v4l2-ctl* uses (auto_exposure,
+	exposure_time_absolute, gain, white_balance_automatic,
+	power_line_frequency, ...), set when the camera is opened.
 
 *calibration* = _FILE_
 	The projector-camera calibration (OpenCV FileStorage YAML), relative to
