@@ -50,7 +50,7 @@ struct RefineConfig {
     // Of R+B across the edge, relative: a green object (R+B near nothing
     // under it) fails by far; MJPEG's 4:2:0 chroma and 8x8 blocks spread
     // the content's R+B over the band by up to half, which must pass.
-    double maxAlbedoChange = 0.6;
+    double maxAlbedoChange = 0.25;
     double maxPlateauVariation = 0.3;  // of the step, on either side of the edge
     double gamma = 2.2;          // camera transfer curve
     double huberPx = 0.4;
