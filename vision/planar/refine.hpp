@@ -48,8 +48,9 @@ struct RefineConfig {
     double finalSearchPx = 2.0;  // second pass, around the first pass's fit
     double minStep = 0.05;       // linear-light green excess step an edge needs (0..1)
     // Of R+B across the edge, relative: a green object (R+B near nothing
-    // under it) fails by far; MJPEG's 4:2:0 chroma and 8x8 blocks spread
-    // the content's R+B over the band by up to half, which must pass.
+    // under it) fails by far. MJPEG's 4:2:0 chroma and 8x8 blocks spread
+    // the content's R+B over the band by up to half, which this limit does
+    // not pass; 0.6 would, at a cost on textured walls (README).
     double maxAlbedoChange = 0.25;
     double maxPlateauVariation = 0.3;  // of the step, on either side of the edge
     double gamma = 2.2;          // camera transfer curve
