@@ -1,4 +1,5 @@
 #include "drivers/camera_list.hpp"
+#include "drivers/v4l2_ioctl.hpp"
 
 #include <fcntl.h>
 #include <linux/videodev2.h>
@@ -17,14 +18,6 @@ namespace keystone::drivers {
 
 #ifdef KEYSTONE_HAVE_V4L2
 namespace {
-
-int xioctl(int fd, unsigned long request, void* arg) {
-    int r;
-    do {
-        r = ::ioctl(fd, request, arg);
-    } while (r < 0 && errno == EINTR);
-    return r;
-}
 
 std::string fourcc(uint32_t f) {
     std::string s;

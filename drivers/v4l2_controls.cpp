@@ -1,4 +1,5 @@
 #include "drivers/v4l2_controls.hpp"
+#include "drivers/v4l2_ioctl.hpp"
 
 #include <sys/ioctl.h>
 
@@ -8,14 +9,6 @@
 namespace keystone::drivers {
 
 namespace {
-
-int xioctl(int fd, unsigned long request, void* arg) {
-    int r;
-    do {
-        r = ::ioctl(fd, request, arg);
-    } while (r < 0 && errno == EINTR);
-    return r;
-}
 
 // exposure_time_absolute counts 100 microseconds.
 constexpr double kExposureUnit = 100e-6;

@@ -1,4 +1,5 @@
 #include "drivers/v4l2_source.hpp"
+#include "drivers/v4l2_ioctl.hpp"
 
 #include <fcntl.h>
 #include <linux/videodev2.h>
@@ -20,14 +21,6 @@
 namespace keystone::drivers {
 
 namespace {
-
-int xioctl(int fd, unsigned long request, void* arg) {
-    int r;
-    do {
-        r = ::ioctl(fd, request, arg);
-    } while (r < 0 && errno == EINTR);
-    return r;
-}
 
 std::string fourccName(uint32_t f) {
     std::string s(4, ' ');
