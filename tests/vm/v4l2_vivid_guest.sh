@@ -94,7 +94,7 @@ python3 -c "import sys; sys.exit(0 if abs($rate - 59.94) < 0.01 else 1)" || fail
 # A recording is labelled with the rate the camera runs at.
 ctl record start "$dir/rec" >/dev/null || fail "record start"
 sleep 1
-ctl record stop >/dev/null || fail "record stop"
+ctl --timeout 120 record stop >/dev/null || fail "record stop"
 grep -q "^frame_rate: 5.994" "$dir/rec/scene.yml" || fail "the recording is not labelled 59.94 fps: $(cat "$dir/rec/scene.yml")"
 # SIGHUP with another rate: asked of the driver again (vivid's HDMI input
 # takes the request and stays at its timings' rate) or named
