@@ -63,9 +63,13 @@ test-arm64 test-armhf: test-%: deps
 
 # What CI runs under emulation: the whole cross build, and under qemu the
 # suites whose CTest labels (tests/CMakeLists.txt) match ARM_CI_LABELS.
+# Left out there (ARM_CI_EXCLUDE), for CI's time: the simulator-effect gates
+# and envelope cases of the tracker and the socket burst tests, which run
+# natively in make test and under qemu in the full make test-arm64.
 ARM_CI_LABELS ?= ^(test_vision|test_planar|test_daemon)$$
+ARM_CI_EXCLUDE ?= ^(Effects/EffectGates|EffectGates|PlanarEnvelope|Widths/ThinFrame|LoopDiscipline|ControlSocket)\.
 test-arm64-ci:
-	$(MAKE) test-arm64 ARM_CTEST_FLAGS="-L '$(ARM_CI_LABELS)'"
+	$(MAKE) test-arm64 ARM_CTEST_FLAGS="-L '$(ARM_CI_LABELS)' -E '$(ARM_CI_EXCLUDE)'"
 
 # Debian packages (debian/, scripts/build-deb): keystoned and keystone-tools,
 # built with dpkg-buildpackage and checked by lintian; every architecture's
