@@ -130,6 +130,18 @@ Daemon::~Daemon() {
     if (recorder_) stopRecording("shutting down");
 }
 
+void Daemon::openCamera(const std::function<std::unique_ptr<drivers::FrameSource>()>& open) {
+    try {
+        source_ = open();
+        sourceProblem_.clear();
+        reopenDelayMs_ = 250;
+    } catch (const std::exception& e) {
+        if (sourceProblem_ != e.what()) logLine(std::string(e.what()) + "; retrying");
+        sourceProblem_ = e.what();
+        source_.reset();
+    }
+}
+
 void Daemon::openSource() {
     sim_ = nullptr;
     if (options_.sourceFactory) {
@@ -153,7 +165,7 @@ void Daemon::openSource() {
             break;
         case CameraKind::V4L2:
 #ifdef KEYSTONE_HAVE_V4L2
-            try {
+            openCamera([this] {
                 drivers::V4l2Options o;
                 o.device = config_.device;
                 o.width = config_.cameraWidth;
@@ -161,23 +173,15 @@ void Daemon::openSource() {
                 o.frameRate = config_.frameRate;
                 o.pixelFormat = config_.pixelFormat;
                 o.controls = config_.controls;
-                source_ = std::make_unique<drivers::V4l2Source>(o);
-                sourceProblem_.clear();
-                reopenDelayMs_ = 250;
-            } catch (const std::exception& e) {
-                // Not fatal: the camera may be plugged in later, and the
-                // socket keeps answering meanwhile.
-                if (sourceProblem_ != e.what()) logLine(std::string(e.what()) + "; retrying");
-                sourceProblem_ = e.what();
-                source_.reset();
-            }
+                return std::make_unique<drivers::V4l2Source>(o);
+            });
 #else
             throw std::runtime_error(config_.path + ": camera.source: \"v4l2\" is not built in (KEYSTONE_V4L2=OFF)");
 #endif
             break;
         case CameraKind::Libcamera:
 #ifdef KEYSTONE_HAVE_LIBCAMERA
-            try {
+            openCamera([this] {
                 drivers::LibcameraOptions o;
                 o.id = config_.cameraId;
                 o.width = config_.cameraWidth;
@@ -185,15 +189,8 @@ void Daemon::openSource() {
                 o.frameRate = config_.frameRate;
                 o.pixelFormat = config_.pixelFormat;
                 o.controls = config_.controls;
-                source_ = std::make_unique<drivers::LibcameraSource>(o);
-                sourceProblem_.clear();
-                reopenDelayMs_ = 250;
-            } catch (const std::exception& e) {
-                // As for V4L2: a camera that is not there yet is waited for.
-                if (sourceProblem_ != e.what()) logLine(std::string(e.what()) + "; retrying");
-                sourceProblem_ = e.what();
-                source_.reset();
-            }
+                return std::make_unique<drivers::LibcameraSource>(o);
+            });
 #else
             throw std::runtime_error(config_.path +
                                      ": camera.source: \"libcamera\" is not built in (KEYSTONE_LIBCAMERA=OFF)");

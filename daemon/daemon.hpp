@@ -62,6 +62,10 @@ public:
 private:
     // Start-up.
     void openSource();
+    // A camera that cannot be opened yet is not fatal: the problem is kept
+    // for status, logged once, and the open retried with back-off while the
+    // socket keeps answering.
+    void openCamera(const std::function<std::unique_ptr<drivers::FrameSource>()>& open);
     void setupCalibration();
     void loadState();
     void saveState();
