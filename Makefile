@@ -68,8 +68,8 @@ test-arm64 test-armhf: test-%: deps
 # natively in make test and under qemu in the full make test-arm64.
 ARM_CI_LABELS ?= ^(test_vision|test_planar|test_daemon)$$
 ARM_CI_EXCLUDE ?= ^(Effects/EffectGates|EffectGates|PlanarEnvelope|Widths/ThinFrame|LoopDiscipline|ControlSocket)\.
-test-arm64-ci:
-	$(MAKE) test-arm64 ARM_CTEST_FLAGS="-L '$(ARM_CI_LABELS)' -E '$(ARM_CI_EXCLUDE)'"
+test-arm64-ci: ARM_CTEST_FLAGS = -L '$(ARM_CI_LABELS)' -E '$(ARM_CI_EXCLUDE)'
+test-arm64-ci: test-arm64
 
 # Debian packages (debian/, scripts/build-deb): keystoned and keystone-tools,
 # built with dpkg-buildpackage and checked by lintian; every architecture's
