@@ -9,6 +9,7 @@
 #include "daemon/trace.hpp"
 #include "drivers/files.hpp"
 #include "drivers/replay_source.hpp"
+#include "keystone_version.hpp"
 
 namespace keystone::daemon {
 

@@ -85,7 +85,9 @@ int asNobody(F body) {
 }
 
 int runCtl(const std::string& socket, std::vector<std::string> args) {
-    args.insert(args.begin(), {kCtl, "--socket", socket});
+    // keystonectl's own 10 s answer timeout, scaled like every other
+    // timeout here: under emulation a content image takes longer.
+    args.insert(args.begin(), {kCtl, "--socket", socket, "--timeout", std::to_string(10 * patience())});
     std::vector<char*> argv;
     for (auto& a : args) argv.push_back(a.data());
     argv.push_back(nullptr);

@@ -65,7 +65,8 @@ cv::Mat makeContent() {
 
 // keystonectl's exit status and output.
 int runCtl(const std::string& socket, const std::string& args, std::string* out) {
-    const std::string command = KEYSTONE_BINARY_DIR "/bin/keystonectl --socket '" + socket + "' " + args + " 2>&1";
+    const std::string command = KEYSTONE_BINARY_DIR "/bin/keystonectl --socket '" + socket + "' --timeout " +
+                                std::to_string(10 * patience()) + " " + args + " 2>&1";
     FILE* p = ::popen(command.c_str(), "r");
     if (!p) return -1;
     char buf[512];

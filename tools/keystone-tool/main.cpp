@@ -5,6 +5,7 @@
 #include <string>
 
 #include "tools/keystone-tool/commands.hpp"
+#include "keystone_version.hpp"
 
 namespace {
 

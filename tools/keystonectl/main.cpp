@@ -23,6 +23,8 @@
 #include <string>
 #include <vector>
 
+#include "keystone_version.hpp"
+
 namespace {
 
 using nlohmann::json;
