@@ -70,7 +70,7 @@ test-arm64 test-armhf: test-%: deps
 # cases (the accuracy one stays). All run natively in make test and under
 # qemu in the full make test-arm64.
 ARM_CI_LABELS ?= ^(test_vision|test_planar|test_daemon)$$
-ARM_CI_EXCLUDE ?= ^(Effects/EffectGates|EffectGates|PlanarEnvelope|Widths/ThinFrame|LoopDiscipline|ControlSocket|DaemonClosedLoop|DaemonSurfaceMode)\.|^LargestInscribedRectangle\.RandomConvex|^ProCamCalibration\.(DetectsCard|OnePose)
+ARM_CI_EXCLUDE ?= ^(Effects/EffectGates|EffectGates|PlanarEnvelope|Widths/ThinFrame|LoopDiscipline|ControlSocket|DaemonClosedLoop|DaemonSurfaceMode)\.|^DaemonTest\.AClientThatNeverReads|^LargestInscribedRectangle\.RandomConvex|^ProCamCalibration\.(DetectsCard|OnePose)
 test-arm64-ci: ARM_CTEST_FLAGS = -L '$(ARM_CI_LABELS)' -E '$(ARM_CI_EXCLUDE)'
 test-arm64-ci: test-arm64
 

@@ -181,7 +181,8 @@ TEST_F(DaemonTest, Snapshot) {
     waitFor([](const json& j) { return j.value("frames_processed", 0) > 0; }, 30);
     Client c(daemon_->socket());
     const std::string dir = dir_->path() + "/snap";
-    const json r = c.request({{"cmd", "snapshot"}, {"dir", dir}});
+    // Two PNG encodes on the worker: seconds under emulation on a busy machine.
+    const json r = c.request({{"cmd", "snapshot"}, {"dir", dir}}, 20);
     ASSERT_EQ(r["ok"], true) << r.dump();
     const cv::Mat camera = cv::imread(dir + "/camera.png");
     const cv::Mat output = cv::imread(dir + "/output.png");
@@ -190,7 +191,7 @@ TEST_F(DaemonTest, Snapshot) {
     EXPECT_EQ(output.cols, 854);
     EXPECT_EQ(output.rows, 480);
     // Relative paths land in the state directory.
-    EXPECT_EQ(c.request({{"cmd", "snapshot"}, {"dir", "snaps/one"}})["ok"], true);
+    EXPECT_EQ(c.request({{"cmd", "snapshot"}, {"dir", "snaps/one"}}, 20)["ok"], true);
     EXPECT_TRUE(std::filesystem::exists(daemon_->stateDir() + "/snaps/one/camera.png"));
 }
 
