@@ -75,11 +75,19 @@ std::string formatListing(const std::vector<Card>& cards) {
         for (const Plane& p : card.planes) {
             std::string crtcs;
             for (std::size_t i = 0; i < card.crtcs.size() && i < 32; ++i)
-                if (p.possibleCrtcs >> i & 1u) crtcs += (crtcs.empty() ? "" : ",") + std::to_string(card.crtcs[i].id);
+                if (p.possibleCrtcs >> i & 1u) {
+                    // Appended piece by piece: `"," + std::string` makes GCC 12
+                    // warn of an overlapping memcpy (-Wrestrict) it cannot rule out.
+                    if (!crtcs.empty()) crtcs += ',';
+                    crtcs += std::to_string(card.crtcs[i].id);
+                }
             std::snprintf(buf, sizeof buf, "  Plane %u %s, CRTCs %s%s:", p.id, toString(p.type),
                           crtcs.empty() ? "none" : crtcs.c_str(), p.inFormats ? ", modifiers" : "");
             out += buf;
-            for (uint32_t f : p.formats) out += " " + fourccName(f);
+            for (uint32_t f : p.formats) {
+                out += ' ';
+                out += fourccName(f);
+            }
             out += "\n";
         }
     }

@@ -3,7 +3,6 @@
 #include <Eigen/Dense>
 #include <algorithm>
 #include <cmath>
-#include <functional>
 #include <limits>
 
 #include "vision/homography.hpp"
@@ -440,7 +439,15 @@ RefineResult EdgeRefiner::refine(const cv::Mat& bgr, const PlaneState& initial) 
         coverage[static_cast<size_t>(inViewSides++)] = static_cast<double>(result.sideInliers[side]) / inView_[side];
         if (result.sideInliers[side] >= perSide / 4) ++result.sidesSeen;
     }
-    std::sort(coverage.begin(), coverage.begin() + inViewSides, std::greater<>());
+    // Descending, by insertion: at most four values (std::sort on the
+    // array's prefix makes GCC 12 warn of its 16-element insertion pass).
+    for (int i = 1; i < inViewSides; ++i) {
+        const double v = coverage[static_cast<size_t>(i)];
+        int j = i;
+        for (; j > 0 && coverage[static_cast<size_t>(j - 1)] < v; --j)
+            coverage[static_cast<size_t>(j)] = coverage[static_cast<size_t>(j - 1)];
+        coverage[static_cast<size_t>(j)] = v;
+    }
     result.minSideFraction = inViewSides ? coverage[static_cast<size_t>(std::min(inViewSides, 3) - 1)] : 0.0;
     result.points = static_cast<int>(observations_.size());
     result.rmsPx = result.inliers ? std::sqrt(sum / result.inliers) : 0;
