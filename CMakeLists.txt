@@ -1,4 +1,15 @@
 cmake_minimum_required(VERSION 3.20)
+
+# Asan: address + undefined behaviour sanitizers, for the test suite. Set
+# before project(): enabling CXX there puts an empty cache entry for the
+# chosen build type's flags (CMAKE_CXX_FLAGS_ASAN and the linker's), which
+# a later set(... CACHE) leaves as it is, so the "Asan" build would build
+# without the sanitizers.
+set(CMAKE_CXX_FLAGS_ASAN "-O1 -g -fno-omit-frame-pointer -fsanitize=address,undefined -fno-sanitize-recover=undefined"
+    CACHE STRING "Flags for the Asan build type")
+set(CMAKE_EXE_LINKER_FLAGS_ASAN "-fsanitize=address,undefined" CACHE STRING "")
+set(CMAKE_SHARED_LINKER_FLAGS_ASAN "-fsanitize=address,undefined" CACHE STRING "")
+
 project(keystoned VERSION 0.1.0 LANGUAGES CXX)
 
 set(CMAKE_CXX_STANDARD 20)
@@ -10,12 +21,6 @@ if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
   set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
 endif()
 set_property(CACHE CMAKE_BUILD_TYPE PROPERTY STRINGS Debug Release RelWithDebInfo Asan)
-
-# Asan: address + undefined behaviour sanitizers, for the test suite.
-set(CMAKE_CXX_FLAGS_ASAN "-O1 -g -fno-omit-frame-pointer -fsanitize=address,undefined -fno-sanitize-recover=undefined"
-    CACHE STRING "Flags for the Asan build type")
-set(CMAKE_EXE_LINKER_FLAGS_ASAN "-fsanitize=address,undefined" CACHE STRING "")
-set(CMAKE_SHARED_LINKER_FLAGS_ASAN "-fsanitize=address,undefined" CACHE STRING "")
 
 option(KEYSTONE_BUILD_TESTS "Build the test suite" ON)
 option(KEYSTONE_BUILD_BENCH "Build the Google Benchmark suite" ON)
