@@ -28,6 +28,10 @@ endif()
 set(keystone_test_environment "")
 if(CMAKE_CROSSCOMPILING_EMULATOR)
   set(keystone_test_environment ENVIRONMENT KEYSTONE_EMULATED=1 TIMEOUT 1200)
+elseif(CMAKE_BUILD_TYPE STREQUAL "Asan")
+  # The sanitizers make the tests several times slower (the daemon's tests
+  # know it themselves: __SANITIZE_ADDRESS__ in daemon_test_util.cpp).
+  set(keystone_test_environment TIMEOUT 1200)
 endif()
 
 # Every test carries its suite's name as its CTest label (test_planar, cli,
@@ -68,6 +72,8 @@ if(TARGET test_planar)
     set(mutation_timeout 300)
     if(CMAKE_CROSSCOMPILING_EMULATOR)
       list(APPEND mutation_env KEYSTONE_EMULATED=1)
+      set(mutation_timeout 1200)
+    elseif(CMAKE_BUILD_TYPE STREQUAL "Asan")
       set(mutation_timeout 1200)
     endif()
     add_test(NAME planar.mutation.${mutation} COMMAND test_planar --gtest_filter=${filter})
