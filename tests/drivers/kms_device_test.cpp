@@ -41,6 +41,22 @@ TEST(KmsListing, ShowsConnectorsModesCrtcsAndPlanes) {
               "/dev/dri/card1 (v3d): no mode-setting resources (render only)\n");
 }
 
+TEST(KmsListing, PlanesOnSeveralCrtcsAndFormats) {
+    Card c;
+    c.path = "/dev/dri/card0";
+    c.driver = "vc4";
+    c.atomic = true;
+    c.crtcs = {{70, false}, {80, true}, {90, false}};
+    c.planes = {{40, PlaneType::Overlay, 0x5, {kXrgb8888, kArgb8888}, true, {}}, {41, PlaneType::Overlay, 0x0, {}, false, {}}};
+    EXPECT_EQ(formatListing({c}),
+              "/dev/dri/card0 (vc4)\n"
+              "  CRTC 70\n"
+              "  CRTC 80 active\n"
+              "  CRTC 90\n"
+              "  Plane 40 overlay, CRTCs 70,90, modifiers: XR24 AR24\n"
+              "  Plane 41 overlay, CRTCs none:\n");
+}
+
 #ifdef KEYSTONE_HAVE_KMS
 TEST(KmsDevice, DescribesTheRealCards) {
     const auto paths = cardPaths();
