@@ -157,9 +157,7 @@ bool consistent(const Grid& g) {
     return true;
 }
 
-}  // namespace
-
-CheckerboardDetection detectCheckerboard(const cv::Mat& image, cv::Size inner, const CheckerboardOptions& options) {
+CheckerboardDetection detectOnce(const cv::Mat& image, cv::Size inner, const CheckerboardOptions& options, bool screened) {
     CheckerboardDetection out;
     if (image.empty()) {
         out.reason = "empty image";
@@ -174,20 +172,24 @@ CheckerboardDetection detectCheckerboard(const cv::Mat& image, cv::Size inner, c
         return out;
     }
     const int total = inner.width * inner.height;
+    detail::Workspace& ws = detail::threadWorkspace();
     cv::Mat gray;
-    if (image.channels() == 3)
-        cv::cvtColor(image, gray, cv::COLOR_BGR2GRAY);
-    else
+    if (image.channels() == 3) {
+        cv::cvtColor(image, ws.gray, cv::COLOR_BGR2GRAY);
+        gray = ws.gray;
+    } else {
         gray = image;
+    }
     const int border = std::clamp(options.maxRadius, 1, 15) + 2;
     if (gray.cols < 4 * border || gray.rows < 4 * border) {
         out.reason = "image too small";
         return out;
     }
-    cv::Mat smooth;
-    cv::GaussianBlur(gray, smooth, cv::Size(3, 3), 0.8);
+    const cv::Mat& smooth = ws.smooth;
+    cv::GaussianBlur(gray, ws.smooth, cv::Size(3, 3), 0.8);
+    cv::pyrDown(smooth, ws.half);
 
-    std::vector<Candidate> candidates = detail::findCandidates(smooth, options, total);
+    std::vector<Candidate> candidates = detail::findCandidates(smooth, ws.half, ws, options, total, screened);
     for (const auto& c : candidates) out.candidates.push_back(c.p);
     if (static_cast<int>(candidates.size()) < total * 3 / 4) {
         out.reason = "found " + std::to_string(candidates.size()) + " corner candidates, too few for the " +
@@ -244,52 +246,17 @@ CheckerboardDetection detectCheckerboard(const cv::Mat& image, cv::Size inner, c
 
     // Refinement, then the corners the candidates missed: predicted from
     // their labelled neighbours, refined, and confirmed by the ring test.
-    // Only the board's surroundings are normalised and differentiated: its
-    // bounding box, widened by a few squares for the corners still missing.
     std::vector<double> sp;
     for (const auto& [key, p] : g.at) sp.push_back(spacing(g, key.first, key.second));
     std::nth_element(sp.begin(), sp.begin() + static_cast<ptrdiff_t>(sp.size() / 2), sp.end());
     const double medianSpacing = sp[sp.size() / 2];
-    cv::Rect box;
-    {
-        std::vector<cv::Point2f> pts;
-        for (const auto& [key, p] : g.at) pts.emplace_back(p);
-        const int grow = static_cast<int>(std::ceil(2.5 * *std::max_element(sp.begin(), sp.end()))) + 16;
-        const cv::Rect b = cv::boundingRect(pts);
-        box = cv::Rect(b.x - grow, b.y - grow, b.width + 2 * grow, b.height + 2 * grow) & cv::Rect(0, 0, smooth.cols, smooth.rows);
-    }
-    const cv::Mat roi = smooth(box);
-    const cv::Point2d origin(box.x, box.y);
-    cv::Mat f, gx, gy;
-    roi.convertTo(f, CV_32F);
-    {
-        // Shading (the surface's incidence, vignetting, daylight) varies
-        // slowly against the squares; the local bright and dark envelopes
-        // over about one square remove it, so it does not pull the corners.
-        const int k = std::max(3, static_cast<int>(std::lround(medianSpacing)) | 1);
-        cv::Mat hi, lo;
-        const cv::Mat kernel = cv::getStructuringElement(cv::MORPH_RECT, {k, k});
-        cv::dilate(roi, hi, kernel);
-        cv::erode(roi, lo, kernel);
-        cv::Mat hif, lof;
-        hi.convertTo(hif, CV_32F);
-        lo.convertTo(lof, CV_32F);
-        cv::blur(hif, hif, {k, k});
-        cv::blur(lof, lof, {k, k});
-        cv::Mat range = cv::max(hif - lof, 1.0f);
-        f = 255.0f * (f - lof) / range;
-    }
-    cv::Sobel(f, gx, CV_32F, 1, 0, 3);
-    cv::Sobel(f, gy, CV_32F, 0, 1, 3);
+    const detail::Envelope envelope = detail::shadingEnvelope(ws.half, medianSpacing, ws);
     const auto window = [&](double s) {
         return options.refineHalfWindow > 0 ? std::min(options.refineHalfWindow, 31)
-                                            : std::clamp(static_cast<int>(std::lround(0.3 * s)), 2, 12);
+                                            : std::clamp(static_cast<int>(std::lround(0.5 * s)), 2, 12);
     };
     const auto refine = [&](int half, cv::Point2d& q) {
-        cv::Point2d local = q - origin;
-        if (!detail::refineCorner(gx, gy, half, local)) return false;
-        q = local + origin;
-        return true;
+        return detail::refineCorner(smooth, envelope, half, q, ws.patch);
     };
     Grid refined = g;
     for (auto& [key, p] : refined.at) {
@@ -374,6 +341,17 @@ CheckerboardDetection detectCheckerboard(const cv::Mat& image, cv::Size inner, c
     }
     out.found = true;
     return out;
+}
+
+}  // namespace
+
+CheckerboardDetection detectCheckerboard(const cv::Mat& image, cv::Size inner, const CheckerboardOptions& options) {
+    // The screen at half resolution drops the odd weak corner of a board in
+    // low contrast; when the screened detection finds no board, the ring
+    // test runs on every seed (the cost falls on the images without a board).
+    CheckerboardDetection d = detectOnce(image, inner, options, true);
+    if (d.found || d.candidates.empty()) return d;
+    return detectOnce(image, inner, options, false);
 }
 
 }  // namespace keystone::vision::surface

@@ -1,5 +1,5 @@
-// Corner candidates: the cheap first pass, Sun et al.'s ring test, the
-// clustering of the pixels that pass, and the sub-pixel refinement.
+// Corner candidates: the cheap first pass, the screen at half resolution,
+// Sun et al.'s ring test, and the clustering of the pixels that pass.
 //
 // First pass: at half resolution, a checkerboard corner is a saddle of the
 // smoothed intensity, where the Hessian's determinant is strongly negative.
@@ -10,6 +10,7 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <cstdint>
 #include <numbers>
 #include <numeric>
 #include <opencv2/imgproc.hpp>
@@ -50,60 +51,64 @@ double ringContrast(const cv::Mat& img, int x, int y, int r, double minContrast)
     const uchar* centre0 = img.ptr<uchar>(y) + x;
     const auto step = static_cast<ptrdiff_t>(img.step[0]);
     for (int k = 0; k < n; ++k) {
-        v[static_cast<size_t>(k)] = centre0[off[static_cast<size_t>(k)].y * step + off[static_cast<size_t>(k)].x];
-        lo = std::min(lo, v[static_cast<size_t>(k)]);
-        hi = std::max(hi, v[static_cast<size_t>(k)]);
-        sum += v[static_cast<size_t>(k)];
+        const cv::Point d = off[static_cast<size_t>(k)];
+        const int value = centre0[d.y * step + d.x];
+        v[static_cast<size_t>(k)] = value;
+        lo = std::min(lo, value);
+        hi = std::max(hi, value);
+        sum += value;
     }
     if (hi - lo < minContrast) return 0;
-    const double threshold = 0.5 * (static_cast<double>(sum) / n + 0.5 * (lo + hi));
-    std::array<bool, 128> bright;  // NOLINT: written before read
-    int nBright = 0;
-    double sumBright = 0, sumDark = 0;
+    // Bright: above the threshold half-way between the ring's mean and its
+    // mid-range, 0.5 (sum / n + (lo + hi) / 2), in integers times 4n.
+    const int threshold4n = 2 * sum + n * (lo + hi);
+    std::array<uint8_t, 128> bright;  // NOLINT: written before read
+    int nBright = 0, sumBright = 0;
     for (int k = 0; k < n; ++k) {
-        bright[static_cast<size_t>(k)] = v[static_cast<size_t>(k)] > threshold;
-        if (bright[static_cast<size_t>(k)]) {
-            ++nBright;
-            sumBright += v[static_cast<size_t>(k)];
-        } else {
-            sumDark += v[static_cast<size_t>(k)];
-        }
+        const int b = 4 * n * v[static_cast<size_t>(k)] > threshold4n;
+        bright[static_cast<size_t>(k)] = static_cast<uint8_t>(b);
+        nBright += b;
+        sumBright += b * v[static_cast<size_t>(k)];
     }
     if (nBright < n / 4 || nBright > n - n / 4) return 0;
     // Four transitions around the ring, each arc at least a tenth of it (a
     // thin line crossing the ring makes four transitions too, with short
-    // dark arcs).
-    int transitions = 0, start = -1;
-    for (int k = 0; k < n; ++k)
-        if (bright[static_cast<size_t>(k)] != bright[static_cast<size_t>((k + 1) % n)]) {
-            ++transitions;
-            if (start < 0) start = k + 1;
-        }
-    if (transitions != 4) return 0;
-    int run = 0;
+    // dark arcs). t[i]: the last index before the i-th transition.
+    std::array<int, 4> t{};
+    int transitions = 0;
     for (int k = 0; k < n; ++k) {
-        const int a = (start + k) % n, b = (start + k + 1) % n;
-        ++run;
-        if (bright[static_cast<size_t>(a)] != bright[static_cast<size_t>(b)]) {
-            if (run < std::max(2, n / 10)) return 0;
-            run = 0;
-        }
+        const int next = k + 1 < n ? k + 1 : 0;
+        if (bright[static_cast<size_t>(k)] == bright[static_cast<size_t>(next)]) continue;
+        if (transitions == 4) return 0;
+        t[static_cast<size_t>(transitions++)] = k;
     }
+    if (transitions != 4) return 0;
+    const int minArc = std::max(2, n / 10);
+    if (t[1] - t[0] < minArc || t[2] - t[1] < minArc || t[3] - t[2] < minArc || n - t[3] + t[0] < minArc) return 0;
     // Central symmetry: the opposite point is of the same colour.
     int same = 0;
     for (int k = 0; k < n / 2; ++k) same += bright[static_cast<size_t>(k)] == bright[static_cast<size_t>(k + n / 2)];
     if (same < (n / 2) * 3 / 4) return 0;
-    const double meanBright = sumBright / nBright, meanDark = sumDark / (n - nBright);
+    const double meanBright = static_cast<double>(sumBright) / nBright;
+    const double meanDark = static_cast<double>(sum - sumBright) / (n - nBright);
     const double contrast = meanBright - meanDark;
     if (contrast < minContrast) return 0;
     // At a corner the centre lies half-way between bright and dark (on a
     // dark or bright line it is as dark or as bright as the line).
-    const double centre = img.at<uchar>(y, x);
+    const double centre = centre0[0];
     if (std::abs(centre - 0.5 * (meanBright + meanDark)) > 0.3 * contrast) return 0;
     return contrast;
 }
 
 }  // namespace
+
+bool ringScreen(const cv::Mat& img, int x, int y, const CheckerboardOptions& o) {
+    const int rmax = std::clamp(o.maxRadius, 1, 15), rmin = std::clamp(o.minRadius, 1, rmax);
+    if (x < rmax || y < rmax || x >= img.cols - rmax || y >= img.rows - rmax) return false;
+    for (const int r : {(rmin + rmax + 1) / 2, rmax, rmin})
+        if (ringContrast(img, x, y, r, o.minContrast) > 0) return true;
+    return false;
+}
 
 double ringTest(const cv::Mat& smooth, int x, int y, const CheckerboardOptions& o) {
     const int rmax = std::clamp(o.maxRadius, 1, 15), rmin = std::clamp(o.minRadius, 1, rmax);
@@ -123,53 +128,57 @@ double ringTest(const cv::Mat& smooth, int x, int y, const CheckerboardOptions& 
     return passed >= 2 ? contrast / passed : 0;
 }
 
-std::vector<Candidate> findCandidates(const cv::Mat& smooth, const CheckerboardOptions& o, int expected) {
-    // First pass at half resolution.
-    cv::Mat half;
-    cv::pyrDown(smooth, half);
-    cv::Mat f;
+std::vector<Candidate> findCandidates(const cv::Mat& smooth, const cv::Mat& half, Workspace& ws,
+                                      const CheckerboardOptions& o, int expected, bool screened) {
+    cv::Mat& f = ws.f;
     half.convertTo(f, CV_32F);
     cv::GaussianBlur(f, f, cv::Size(5, 5), 1.0);
-    cv::Mat dxx, dyy, dxy;
-    cv::Sobel(f, dxx, CV_32F, 2, 0, 3);
-    cv::Sobel(f, dyy, CV_32F, 0, 2, 3);
-    cv::Sobel(f, dxy, CV_32F, 1, 1, 3);
-    cv::Mat mean, meanSq;
-    cv::boxFilter(f, mean, CV_32F, cv::Size(7, 7));
-    cv::boxFilter(f.mul(f), meanSq, CV_32F, cv::Size(7, 7));
-    cv::Mat response(f.size(), CV_32F, cv::Scalar(0));
+    cv::Sobel(f, ws.dxx, CV_32F, 2, 0, 3);
+    cv::Sobel(f, ws.dyy, CV_32F, 0, 2, 3);
+    cv::Sobel(f, ws.dxy, CV_32F, 1, 1, 3);
+    cv::boxFilter(f, ws.mean, CV_32F, cv::Size(7, 7));
+    cv::sqrBoxFilter(f, ws.meanSq, CV_32F, cv::Size(7, 7));
+    cv::Mat& response = ws.response;
+    response.create(f.size(), CV_32F);
     const auto minVar = static_cast<float>(0.25 * o.minContrast * o.minContrast * 0.25);
     for (int y = 0; y < f.rows; ++y) {
-        const float* a = dxx.ptr<float>(y);
-        const float* b = dyy.ptr<float>(y);
-        const float* c = dxy.ptr<float>(y);
-        const float* m = mean.ptr<float>(y);
-        const float* m2 = meanSq.ptr<float>(y);
+        const float* a = ws.dxx.ptr<float>(y);
+        const float* b = ws.dyy.ptr<float>(y);
+        const float* c = ws.dxy.ptr<float>(y);
+        const float* m = ws.mean.ptr<float>(y);
+        const float* m2 = ws.meanSq.ptr<float>(y);
         float* r = response.ptr<float>(y);
         for (int x = 0; x < f.cols; ++x) {
             const float var = m2[x] - m[x] * m[x];
             const float det = c[x] * c[x] - a[x] * b[x];
-            r[x] = var > minVar && det > 0 ? det / var : 0;
+            // Branch-free, so that the loop vectorises.
+            const float q = det / std::max(var, minVar);
+            r[x] = (var > minVar) & (det > 0) ? q : 0.0f;
         }
     }
-    cv::Mat dilated;
-    cv::dilate(response, dilated, cv::Mat());
     constexpr float kSeed = 0.02f;
     const int margin = std::clamp(o.maxRadius, 1, 15) + 1;
 
-    // Seeds: the local maxima above the threshold, only the strongest few
-    // times the expected corner count (the textured background's saddles
-    // are many but weaker than the board's, once contrast is divided out).
+    // Seeds: the local maxima (3 x 3) above the threshold, only the
+    // strongest few times the expected corner count (the textured
+    // background's saddles are many but weaker than the board's, once
+    // contrast is divided out).
     struct Seed {
         float r;
         int x, y;
     };
     std::vector<Seed> seeds;
     for (int y = 1; y < f.rows - 1; ++y) {
+        const float* r0 = response.ptr<float>(y - 1);
         const float* r = response.ptr<float>(y);
-        const float* d = dilated.ptr<float>(y);
-        for (int x = 1; x < f.cols - 1; ++x)
-            if (r[x] > kSeed && r[x] >= d[x]) seeds.push_back({r[x], x, y});
+        const float* r2 = response.ptr<float>(y + 1);
+        for (int x = 1; x < f.cols - 1; ++x) {
+            if (!(r[x] > kSeed)) continue;
+            const float v = r[x];
+            if ((v >= r[x - 1]) & (v >= r[x + 1]) & (v >= r0[x - 1]) & (v >= r0[x]) & (v >= r0[x + 1]) & (v >= r2[x - 1]) &
+                (v >= r2[x]) & (v >= r2[x + 1]))
+                seeds.push_back({v, x, y});
+        }
     }
     const size_t keep = static_cast<size_t>(std::max(64, 6 * expected + 64));
     if (seeds.size() > keep) {
@@ -178,8 +187,15 @@ std::vector<Candidate> findCandidates(const cv::Mat& smooth, const CheckerboardO
         seeds.resize(keep);
     }
 
+    // Screening at half resolution: any one ring of half the radii at the
+    // seed itself must pass (most seeds in a textured background fail here,
+    // at the cost of a few small rings instead of up to 16 full ring tests).
+    CheckerboardOptions screen = o;
+    screen.maxRadius = std::max(2, (std::clamp(o.maxRadius, 1, 15) + 1) / 2);
+    screen.minRadius = std::clamp((o.minRadius + 1) / 2, 1, screen.maxRadius);
     std::vector<Candidate> raw;
     for (const Seed& s : seeds) {
+        if (screened && !ringScreen(half, s.x, s.y, screen)) continue;
         // Ring test on the full-resolution pixels around the seed: the
         // four nearest first (a seed none of them confirms is dropped: most
         // seeds in a textured background end there), then the ring of
@@ -240,47 +256,6 @@ std::vector<Candidate> findCandidates(const cv::Mat& smooth, const CheckerboardO
         merged[i].contrast /= count[i];
     }
     return merged;
-}
-
-bool refineCorner(const cv::Mat& gx, const cv::Mat& gy, int half, cv::Point2d& p) {
-    if (half < 1 || half > 31) return false;
-    const cv::Point2d start = p;
-    const double sigma2 = 2.0 * (0.6 * half) * (0.6 * half);
-    for (int it = 0; it < 12; ++it) {
-        const int cx = static_cast<int>(std::lround(p.x)), cy = static_cast<int>(std::lround(p.y));
-        if (cx - half < 0 || cy - half < 0 || cx + half >= gx.cols || cy + half >= gx.rows) return false;
-        // The Gaussian weight is separable: one exponential per row and column.
-        std::array<double, 64> wx, wy;  // NOLINT: written before read
-        for (int k = -half; k <= half; ++k) {
-            const double dx = cx + k - p.x, dy = cy + k - p.y;
-            wx[static_cast<size_t>(k + half)] = std::exp(-dx * dx / sigma2);
-            wy[static_cast<size_t>(k + half)] = std::exp(-dy * dy / sigma2);
-        }
-        double a = 0, b = 0, c = 0, bx = 0, by = 0;
-        for (int y = cy - half; y <= cy + half; ++y) {
-            const float* rx = gx.ptr<float>(y);
-            const float* ry = gy.ptr<float>(y);
-            const double wRow = wy[static_cast<size_t>(y - cy + half)];
-            for (int x = cx - half; x <= cx + half; ++x) {
-                const double w = wRow * wx[static_cast<size_t>(x - cx + half)];
-                const double u = rx[x], v = ry[x];
-                const double uu = w * u * u, uv = w * u * v, vv = w * v * v;
-                a += uu;
-                b += uv;
-                c += vv;
-                bx += uu * x + uv * y;
-                by += uv * x + vv * y;
-            }
-        }
-        const double det = a * c - b * b;
-        if (!(det > 1e-9 * (a + c) * (a + c))) return false;
-        const cv::Point2d next((c * bx - b * by) / det, (a * by - b * bx) / det);
-        const double step = std::hypot(next.x - p.x, next.y - p.y);
-        p = next;
-        if (std::hypot(p.x - start.x, p.y - start.y) > half) return false;
-        if (step < 0.005) break;
-    }
-    return true;
 }
 
 }  // namespace keystone::vision::surface::detail

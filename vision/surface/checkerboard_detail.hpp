@@ -16,21 +16,51 @@ struct Candidate {
     double contrast = 0;
 };
 
+// Scratch images of one detection, kept from one detection to the next on
+// the same thread: the images keep their sizes from frame to frame, so
+// their memory is allocated (and its pages faulted in) once, not per call.
+struct Workspace {
+    cv::Mat gray, smooth, half, quarter;                          // CV_8U
+    cv::Mat f, dxx, dyy, dxy, mean, meanSq, response;           // CV_32F, half resolution
+    cv::Mat lo8, hi8, lo, hi;                                   // the shading envelope
+    std::vector<float> patch;                                   // refinement
+};
+Workspace& threadWorkspace();
+
 // The first pass and the ring test, merged by clustering: integer-precision
-// corner candidates. `smooth` is the lightly smoothed grey image (CV_8U);
-// only the strongest seeds, 6 x `expected` (the board's corner
-// count), get the ring test.
-std::vector<Candidate> findCandidates(const cv::Mat& smooth, const CheckerboardOptions& options, int expected);
+// corner candidates. `smooth` is the lightly smoothed grey image (CV_8U),
+// `half` its pyrDown; only the strongest seeds, 6 x `expected` (the board's
+// corner count), get the ring test, and when `screened` only those that
+// pass ringScreen on `half`.
+std::vector<Candidate> findCandidates(const cv::Mat& smooth, const cv::Mat& half, Workspace& ws,
+                                      const CheckerboardOptions& options, int expected, bool screened);
 
 // Sun et al.'s ring test at pixel (x, y): the rings of radius r show four
 // dark/bright transitions, opposite sectors alike. Returns the contrast
 // (mean bright - mean dark over the rings that pass), 0 when it fails.
 double ringTest(const cv::Mat& smooth, int x, int y, const CheckerboardOptions& options);
+// The cheap screen before the ring test: whether any one of the rings
+// (mid, max, min radius) around (x, y) passes. Run on the half-resolution
+// image with half the radii, it rejects most seeds of a textured background
+// with one small ring instead of a dozen full ring tests.
+bool ringScreen(const cv::Mat& img, int x, int y, const CheckerboardOptions& options);
+
+// The local bright and dark envelopes of the image (the shading of the
+// surface, vignetting, daylight), over about one square of `spacing` px, at
+// reduced resolution: full-resolution pixel x sits at (x - offset) / scale.
+struct Envelope {
+    const cv::Mat* lo = nullptr;  // CV_32F
+    const cv::Mat* hi = nullptr;  // CV_32F
+    double scale = 1, offset = 0;
+};
+Envelope shadingEnvelope(const cv::Mat& half, double spacing, Workspace& ws);
 
 // Gradient-orthogonality refinement of `p` over a window of half-size
-// `half` px on the gradients gx, gy (CV_32F). Returns false when the
-// refinement diverges (moves more than `half` from the start).
-bool refineCorner(const cv::Mat& gx, const cv::Mat& gy, int half, cv::Point2d& p);
+// `half` px on `smooth` normalised by the envelope (the gradients of a
+// small patch around the corner only). Returns false when the refinement
+// diverges (moves more than `half` from the start) or leaves the image.
+bool refineCorner(const cv::Mat& smooth, const Envelope& envelope, int half, cv::Point2d& p,
+                  std::vector<float>& scratch);
 
 // The board's grid graph: Delaunay edges between candidates, filtered to the
 // edges between adjacent corners of the board.

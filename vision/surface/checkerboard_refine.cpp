@@ -1,0 +1,157 @@
+// Sub-pixel refinement of the checkerboard corners: the shading envelope and
+// the gradient-orthogonality fit on a small normalised patch per corner.
+//
+// The surface's shading (incidence, vignetting, a hot spot, daylight) varies
+// slowly against the squares. The local bright and dark envelopes over about
+// one square remove it, so it does not pull the corners; being smooth they
+// are computed at a quarter (or half) of the resolution, and each corner's
+// patch interpolates them bilinearly between the patch's corners. Only the
+// pixels of the patches are normalised and differentiated, never the whole
+// board.
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <opencv2/imgproc.hpp>
+
+#include "vision/surface/checkerboard_detail.hpp"
+
+namespace keystone::vision::surface::detail {
+
+Workspace& threadWorkspace() {
+    thread_local Workspace ws;
+    return ws;
+}
+
+Envelope shadingEnvelope(const cv::Mat& half, double spacing, Workspace& ws) {
+    const cv::Mat* src = &half;
+    double scale = 2;
+    if (spacing >= 24) {
+        cv::pyrDown(half, ws.quarter);
+        src = &ws.quarter;
+        scale = 4;
+    }
+    const int k = std::max(3, static_cast<int>(std::lround(spacing / scale)) | 1);
+    const cv::Mat kernel = cv::getStructuringElement(cv::MORPH_RECT, {k, k});
+    cv::dilate(*src, ws.hi8, kernel);
+    cv::erode(*src, ws.lo8, kernel);
+    ws.hi8.convertTo(ws.hi, CV_32F);
+    ws.lo8.convertTo(ws.lo, CV_32F);
+    cv::blur(ws.hi, ws.hi, {k, k});
+    cv::blur(ws.lo, ws.lo, {k, k});
+    // pyrDown's pixel i covers full-resolution pixels scale*i .. scale*i + scale - 1.
+    return Envelope{&ws.lo, &ws.hi, scale, 0.5 * (scale - 1)};
+}
+
+namespace {
+
+float bilinear(const cv::Mat& m, double x, double y) {
+    x = std::clamp(x, 0.0, m.cols - 1.001);
+    y = std::clamp(y, 0.0, m.rows - 1.001);
+    const int x0 = static_cast<int>(x), y0 = static_cast<int>(y);
+    const auto fx = static_cast<float>(x - x0), fy = static_cast<float>(y - y0);
+    const float* r0 = m.ptr<float>(y0);
+    const float* r1 = m.ptr<float>(y0 + 1);
+    return (1 - fy) * ((1 - fx) * r0[x0] + fx * r0[x0 + 1]) + fy * ((1 - fx) * r1[x0] + fx * r1[x0 + 1]);
+}
+
+// The normalised patch around (cx, cy), half-size `size`, and its Sobel
+// gradients (valid one pixel inside the patch): scratch holds the patch,
+// then gx, then gy, each n x n.
+struct Patch {
+    int cx = 0, cy = 0, size = 0, n = 0;
+    const float* gx = nullptr;
+    const float* gy = nullptr;
+};
+
+bool makePatch(const cv::Mat& smooth, const Envelope& env, int cx, int cy, int size, std::vector<float>& scratch, Patch& out) {
+    if (cx - size < 0 || cy - size < 0 || cx + size >= smooth.cols || cy + size >= smooth.rows) return false;
+    const int n = 2 * size + 1;
+    scratch.resize(static_cast<size_t>(3 * n * n));
+    float* norm = scratch.data();
+    float* gx = norm + n * n;
+    float* gy = gx + n * n;
+    // The envelopes at the patch's four corners, bilinear in between.
+    float lo[2][2], hi[2][2];
+    for (int b = 0; b < 2; ++b)
+        for (int a = 0; a < 2; ++a) {
+            const double x = (cx + (a ? size : -size) - env.offset) / env.scale;
+            const double y = (cy + (b ? size : -size) - env.offset) / env.scale;
+            lo[b][a] = bilinear(*env.lo, x, y);
+            hi[b][a] = bilinear(*env.hi, x, y);
+        }
+    const float inv = 1.0f / static_cast<float>(n - 1);
+    for (int v = 0; v < n; ++v) {
+        const float t = static_cast<float>(v) * inv;
+        const float lo0 = lo[0][0] + t * (lo[1][0] - lo[0][0]), lo1 = lo[0][1] + t * (lo[1][1] - lo[0][1]);
+        const float hi0 = hi[0][0] + t * (hi[1][0] - hi[0][0]), hi1 = hi[0][1] + t * (hi[1][1] - hi[0][1]);
+        const uchar* row = smooth.ptr<uchar>(cy - size + v) + (cx - size);
+        float* dst = norm + v * n;
+        for (int u = 0; u < n; ++u) {
+            const float s = static_cast<float>(u) * inv;
+            const float l = lo0 + s * (lo1 - lo0), h = hi0 + s * (hi1 - hi0);
+            dst[u] = 255.0f * (static_cast<float>(row[u]) - l) / std::max(h - l, 1.0f);
+        }
+    }
+    for (int v = 1; v < n - 1; ++v) {
+        const float* r0 = norm + (v - 1) * n;
+        const float* r1 = r0 + n;
+        const float* r2 = r1 + n;
+        for (int u = 1; u < n - 1; ++u) {
+            gx[v * n + u] = (r0[u + 1] - r0[u - 1]) + 2 * (r1[u + 1] - r1[u - 1]) + (r2[u + 1] - r2[u - 1]);
+            gy[v * n + u] = (r2[u - 1] + 2 * r2[u] + r2[u + 1]) - (r0[u - 1] + 2 * r0[u] + r0[u + 1]);
+        }
+    }
+    out = Patch{cx, cy, size, n, gx, gy};
+    return true;
+}
+
+}  // namespace
+
+bool refineCorner(const cv::Mat& smooth, const Envelope& env, int half, cv::Point2d& p, std::vector<float>& scratch) {
+    if (half < 1 || half > 31) return false;
+    const cv::Point2d start = p;
+    const double sigma2 = 2.0 * (0.6 * half) * (0.6 * half);
+    // The patch: the window, the Sobel's border and 2 px for the corner to move.
+    const int size = half + 3;
+    Patch patch;
+    for (int it = 0; it < 12; ++it) {
+        const int cx = static_cast<int>(std::lround(p.x)), cy = static_cast<int>(std::lround(p.y));
+        if (patch.n == 0 || std::abs(cx - patch.cx) > 2 || std::abs(cy - patch.cy) > 2)
+            if (!makePatch(smooth, env, cx, cy, size, scratch, patch)) return false;
+        // The Gaussian weight is separable: one exponential per row and column.
+        std::array<double, 64> wx, wy;  // NOLINT: written before read
+        for (int k = -half; k <= half; ++k) {
+            const double dx = cx + k - p.x, dy = cy + k - p.y;
+            wx[static_cast<size_t>(k + half)] = std::exp(-dx * dx / sigma2);
+            wy[static_cast<size_t>(k + half)] = std::exp(-dy * dy / sigma2);
+        }
+        // Sums in coordinates relative to the window's centre (cx, cy).
+        double a = 0, b = 0, c = 0, bx = 0, by = 0;
+        for (int k = -half; k <= half; ++k) {
+            const int v = cy + k - patch.cy + patch.size;
+            const float* rx = patch.gx + v * patch.n + (cx - patch.cx + patch.size);
+            const float* ry = patch.gy + v * patch.n + (cx - patch.cx + patch.size);
+            const double wRow = wy[static_cast<size_t>(k + half)];
+            for (int l = -half; l <= half; ++l) {
+                const double w = wRow * wx[static_cast<size_t>(l + half)];
+                const double u = rx[l], g = ry[l];
+                const double uu = w * u * u, ug = w * u * g, gg = w * g * g;
+                a += uu;
+                b += ug;
+                c += gg;
+                bx += uu * l + ug * k;
+                by += ug * l + gg * k;
+            }
+        }
+        const double det = a * c - b * b;
+        if (!(det > 1e-9 * (a + c) * (a + c))) return false;
+        const cv::Point2d next(cx + (c * bx - b * by) / det, cy + (a * by - b * bx) / det);
+        const double step = std::hypot(next.x - p.x, next.y - p.y);
+        p = next;
+        if (std::hypot(p.x - start.x, p.y - start.y) > half) return false;
+        if (step < 0.005) break;
+    }
+    return true;
+}
+
+}  // namespace keystone::vision::surface::detail
