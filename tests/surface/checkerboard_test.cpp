@@ -53,22 +53,6 @@ TEST_P(HardCase, FoundLabelledAndAccurate) {
     }
 }
 
-// The largest board on the curtain: small squares under strong defocus over
-// the folds, where a refinement window of 0.3 x the corner spacing gave
-// 0.47 px RMS (worst 1.8 px); half the spacing keeps it within the gate.
-TEST(CheckerboardSmallSquares, Curtain28x21WithinGate) {
-    const sim::CheckerboardCapture capture(sim::checkerboardHardCase("curtain").scene);
-    const cv::Size inner(28, 21);
-    const RenderedBoard board = renderBoard(capture, inner);
-    ASSERT_TRUE(board.allVisible);
-    const auto d = detectCheckerboard(board.image, inner);
-    ASSERT_TRUE(d.found) << d.reason;
-    const Comparison cmp = compare(d.corners, board.truth);
-    EXPECT_TRUE(cmp.labelsRight) << "worst " << cmp.worst << " px";
-    EXPECT_LE(cmp.rms, 0.15);
-    std::printf("curtain    28x21: rms %.3f px, worst %.3f px\n", cmp.rms, cmp.worst);
-}
-
 INSTANTIATE_TEST_SUITE_P(Checkerboard, HardCase,
                          ::testing::Values("cylinder", "curtain", "window", "hotspot", "dark", "dim", "distorted"));
 

@@ -251,17 +251,19 @@ CheckerboardDetection detectOnce(const cv::Mat& image, cv::Size inner, const Che
     std::nth_element(sp.begin(), sp.begin() + static_cast<ptrdiff_t>(sp.size() / 2), sp.end());
     const double medianSpacing = sp[sp.size() / 2];
     const detail::Envelope envelope = detail::shadingEnvelope(ws.half, medianSpacing, ws);
+    // The window: 0.3 x the distance to the nearest grid neighbour, at most
+    // 12 px.
     const auto window = [&](double s) {
         return options.refineHalfWindow > 0 ? std::min(options.refineHalfWindow, 31)
-                                            : std::clamp(static_cast<int>(std::lround(0.5 * s)), 2, 12);
+                                            : std::clamp(static_cast<int>(std::lround(0.3 * s)), 2, 12);
     };
-    const auto refine = [&](int half, cv::Point2d& q) {
-        return detail::refineCorner(smooth, envelope, half, q, ws.patch);
+    const auto refine = [&](double s, cv::Point2d& q) {
+        return detail::refineCorner(smooth, envelope, window(s), q, ws.patch);
     };
     Grid refined = g;
     for (auto& [key, p] : refined.at) {
         cv::Point2d q = p;
-        if (refine(window(spacing(g, key.first, key.second)), q)) p = q;
+        if (refine(spacing(g, key.first, key.second), q)) p = q;
     }
     g = refined;
     for (int pass = 0; pass < 3 && static_cast<int>(g.at.size()) < total; ++pass) {
@@ -273,8 +275,8 @@ CheckerboardDetection detectOnce(const cv::Mat& image, cv::Size inner, const Che
                 const int xi = static_cast<int>(std::lround(q.x)), yi = static_cast<int>(std::lround(q.y));
                 if (xi < border || yi < border || xi >= gray.cols - border || yi >= gray.rows - border) continue;
                 g.at[{i, j}] = q;
-                const int half = window(spacing(g, i, j));
-                if (!refine(half, q) || cv::norm(q - g.at[{i, j}]) > 0.5 * half) {
+                const double s = spacing(g, i, j);
+                if (!refine(s, q) || cv::norm(q - g.at[{i, j}]) > 0.5 * window(s)) {
                     g.at.erase({i, j});
                     continue;
                 }
