@@ -54,5 +54,10 @@ void expectGates(const std::string& name, cv::Size inner) {
 
 TEST(SurfaceCapture, ConcaveCylinder) { expectGates("cylinder", {28, 21}); }
 
+// Folds 3.5 cm deep every 30 cm, strongly defocused: the corners' sub-pixel
+// refinement needs a window of half the local square (a third of it let the
+// blur and the noise move the corners 0.48 px RMS, 2.2 px at worst).
+TEST(SurfaceCapture, CurtainWaves) { expectGates("curtain", {28, 21}); }
+
 }  // namespace
 }  // namespace keystone::vision::surface

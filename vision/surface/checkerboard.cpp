@@ -283,7 +283,7 @@ CheckerboardDetection detectCheckerboard(const cv::Mat& image, cv::Size inner, c
     cv::Sobel(f, gy, CV_32F, 0, 1, 3);
     const auto window = [&](double s) {
         return options.refineHalfWindow > 0 ? std::min(options.refineHalfWindow, 31)
-                                            : std::clamp(static_cast<int>(std::lround(0.3 * s)), 2, 12);
+                                            : std::clamp(static_cast<int>(std::lround(std::max(0.3 * s, std::min(0.5 * s, 9.0)))), 2, 12);
     };
     const auto refine = [&](int half, cv::Point2d& q) {
         cv::Point2d local = q - origin;

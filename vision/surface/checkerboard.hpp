@@ -49,8 +49,13 @@ struct CheckerboardOptions {
     // Smallest contrast (grey levels) between the bright and dark sectors of
     // a corner's rings; below it the ring is noise.
     double minContrast = 5;
-    // Sub-pixel refinement: half-size of the window, px, at most 31 (0: from the local
-    // square size).
+    // Sub-pixel refinement: half-size of the window, px, at most 31 (0: from
+    // the local square size s, the shortest edge to a neighbour: half of s
+    // up to 9 px, a third of s beyond, 2 to 12 px. A defocused corner on
+    // small squares needs the edges' gradients out to half a square (a
+    // third let blur and noise move a curtain's corners 0.48 px RMS); on
+    // large squares in photographs a window that wide takes in the lens's
+    // curved edges, so it grows no further than before).
     int refineHalfWindow = 0;
     // Edges longer than this factor times the local median are cut.
     double maxEdgeRatio = 1.6;

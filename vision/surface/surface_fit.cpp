@@ -58,6 +58,7 @@ SurfaceFit fitSurface(const std::vector<ProjectorCorners>& projectors, cv::Size 
         std::vector<cv::Size> sizes;
         for (const auto& p : projectors) sizes.push_back(p.projector);
         fit.blend = makeBlendMasks(fit.mappings, sizes, camera);
+        for (size_t i = 0; i < fit.maps.size(); ++i) fit.maps[i].blend = fit.blend[i];
     }
     fit.ok = true;
     return fit;

@@ -47,6 +47,7 @@ std::string serializeWarpMap(const WarpMap& map, double rmsCameraPx, double rmsP
                                                map.targetRect.height));
     fs << "content_width" << map.content.width << "content_height" << map.content.height;
     fs << "fit_rms_camera_px" << rmsCameraPx << "fit_rms_projector_px" << rmsProjectorPx;
+    if (!map.blend.empty()) fs << "blend_mask" << map.blend;
     return fs.releaseAndGetString();
 }
 
@@ -88,6 +89,16 @@ WarpMap parseWarpMap(const std::string& yaml, const std::string& origin) {
     w.targetRect = cv::Rect2d(r.at<double>(0), r.at<double>(1), r.at<double>(2), r.at<double>(3));
     const cv::FileNode cw = fs["content_width"], ch = fs["content_height"];
     if (cw.isInt() && ch.isInt()) w.content = cv::Size(static_cast<int>(cw), static_cast<int>(ch));
+    if (!fs["blend_mask"].empty()) {
+        try {
+            fs["blend_mask"] >> w.blend;
+        } catch (const cv::Exception&) {
+            throw fail("blend_mask", "not a matrix");
+        }
+        if (w.blend.type() != CV_32FC1) throw fail("blend_mask", "not a CV_32F matrix");
+        if (w.blend.size() != w.mapX.size()) throw fail("blend_mask", "size differs from map_x");
+        if (!cv::checkRange(w.blend, true, nullptr, 0.0, 1.0 + 1e-6)) throw fail("blend_mask", "values outside [0, 1]");
+    }
     return w;
 }
 

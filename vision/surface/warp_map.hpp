@@ -19,6 +19,9 @@ struct WarpMap {
     cv::Mat mapX, mapY;   // CV_32FC1, projector size
     cv::Rect2d targetRect;  // camera px
     cv::Size content;
+    // Several projectors: this one's blend mask (CV_32FC1, projector size,
+    // values in [0, 1]; blend.hpp); empty with one projector.
+    cv::Mat blend;
 };
 
 // `extendPx`: how far beyond the corner grid (projector px) the map may
@@ -27,7 +30,8 @@ WarpMap makeWarpMap(const SurfaceMapping& mapping, const cv::Rect2d& targetRect,
                     cv::Size projector, double extendPx = 0);
 
 // MAP.yml of CONVENTIONS.md (map_x, map_y, target_rect) plus the fit's
-// figures, as FileStorage YAML text (the caller stores it atomically).
+// figures and, where there is one, `blend_mask`, as FileStorage YAML text
+// (the caller stores it atomically).
 std::string serializeWarpMap(const WarpMap& map, double rmsCameraPx, double rmsProjectorPx);
 // Parses it back; throws std::runtime_error naming `origin` and the key on a
 // missing key, a wrong type or size, or non-finite numbers.
