@@ -287,6 +287,8 @@ Config parseConfig(const std::string& text, const std::string& path) {
                                c.surfaceInnerRows = rows;
                            }},
                           {"max_rms_px", r.number(&c.surfaceMaxRmsPx, 0.0001, 100)},
+                          {"projectors", r.integer(&c.surfaceProjectors, 1, 2)},
+                          {"second_connector", r.string(&c.surfaceSecondConnector, nonEmpty)},
                       });
 
     // Cross-key rules, reported at the key that has to change.
@@ -309,6 +311,16 @@ Config parseConfig(const std::string& text, const std::string& path) {
         const toml::node* n = root.at_path("display.renderer").node();
         throw ConfigError(path, n ? lineOf(*n) : 0, "display.renderer",
                           "\"cpu\" cannot drive display.kind = \"kms\" (it renders through EGL on GBM)");
+    }
+    if (!c.surfaceSecondConnector.empty() && (c.display != DisplayKind::Kms || c.surfaceProjectors != 2)) {
+        const toml::node* n = root.at_path("surface.second_connector").node();
+        throw ConfigError(path, n ? lineOf(*n) : 0, "surface.second_connector",
+                          "needs display.kind = \"kms\" and surface.projectors = 2");
+    }
+    if (c.surfaceProjectors == 2 && c.display == DisplayKind::Kms && c.surfaceSecondConnector.empty()) {
+        const toml::node* n = root.at_path("surface.projectors").node();
+        throw ConfigError(path, n ? lineOf(*n) : 0, "surface.second_connector",
+                          "required for two projectors on display.kind = \"kms\" (the second projector's connector)");
     }
     return c;
 }

@@ -97,6 +97,11 @@ struct Config {
     int surfaceInnerCols = 16;              // the projected board's inner corners
     int surfaceInnerRows = 9;
     double surfaceMaxRmsPx = 1.0;           // a fit worse than this (camera px) is refused
+    // Two projectors, two outputs of this board: the second is headless
+    // (simulated rig, tests) or, with display kind = "kms", the connector
+    // below on the same card. One calibration fits and blends both.
+    int surfaceProjectors = 1;
+    std::string surfaceSecondConnector;     // kms: the second projector's connector ("HDMI-A-2")
 };
 
 // Parses TOML text; `path` names the file in errors. Unknown tables and

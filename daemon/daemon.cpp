@@ -638,7 +638,8 @@ void Daemon::reload() {
         next.contentWidth != config_.contentWidth || next.contentHeight != config_.contentHeight ||
         next.greenFramePx != config_.greenFramePx || next.filter != config_.filter ||
         next.stateDirectory != config_.stateDirectory || next.socketPath != config_.socketPath ||
-        next.surfaceMap != config_.surfaceMap || next.surfaceMode != config_.surfaceMode;
+        next.surfaceMap != config_.surfaceMap || next.surfaceMode != config_.surfaceMode ||
+        next.surfaceProjectors != config_.surfaceProjectors || next.surfaceSecondConnector != config_.surfaceSecondConnector;
     if (restartNeeded) logLine("reload: camera, display, content size, tracker, state and socket settings take effect on restart");
     if (next.controls.byName != config_.controls.byName || next.controls.settleSeconds != config_.controls.settleSeconds ||
         next.controls.projectorRefreshHz != config_.controls.projectorRefreshHz || next.cameraId != config_.cameraId)

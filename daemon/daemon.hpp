@@ -113,6 +113,12 @@ private:
     std::optional<nlohmann::json> surfaceCommand(const Request& request, RequestContext& context);
     std::optional<nlohmann::json> calibrateSurface(const Request& request, RequestContext& context);
     void surfaceCalibrationFailed(uint64_t client, const std::string& why);
+    std::optional<SurfaceMap> loadOneSurfaceMap(const std::string& path);
+    void openSecondOutput(cv::Size projector);
+    void showSecondOutput(const cv::Mat& content, uint64_t contentVersion);
+    // Captures and detects the board on projector `lit`, then the next
+    // projector's, then fits them all (SurfaceCalibration::projectors).
+    void surfaceCapture(SurfaceCalibration c, std::vector<SurfaceDetected> done, uint64_t client);
     // The file or directory a request names: the descriptor it passed, or
     // (root and the daemon's user only) nullptr and the path in `*path`. An
     // error reply when neither may be used.

@@ -213,23 +213,26 @@ std::optional<nlohmann::json> Daemon::snapshot(const Request& request, RequestCo
     // Copies: the worker encodes them while the loop goes on.
     const cv::Mat camera = lastCamera_.clone();
     const cv::Mat output = display_->snapshot().clone();
+    // The second projector's output, where there is one (output.1.png).
+    const cv::Mat second = surface_.second ? surface_.second->snapshot().clone() : cv::Mat();
     const uint64_t frame = framesProcessed_;
     const uint64_t client = context.client;
-    auto job = [this, fd, path, label, camera, output, frame, client]() -> Worker::Completion {
+    auto job = [this, fd, path, label, camera, output, second, frame, client]() -> Worker::Completion {
         std::string error;
         try {
             const drivers::UniqueFd opened = fd ? drivers::UniqueFd() : openDirectoryPath(path);
-            writeSnapshot(fd ? fd->get() : opened.get(), label, camera, output);
+            writeSnapshot(fd ? fd->get() : opened.get(), label, camera, output, second);
         } catch (const std::exception& e) {
             error = e.what();
         }
-        return [this, error, label, hasOutput = !output.empty(), frame, client] {
+        return [this, error, label, hasOutput = !output.empty(), hasSecond = !second.empty(), frame, client] {
             if (!error.empty()) {
                 server_->reply(client, errorReply(errc::kFailed, error));
                 return;
             }
             nlohmann::json files = {label + "/camera.png"};
             if (hasOutput) files.push_back(label + "/output.png");
+            if (hasSecond) files.push_back(label + "/output.1.png");
             server_->reply(client, okReply({{"dir", label}, {"files", files}, {"frame", frame}}));
         };
     };

@@ -58,18 +58,23 @@ void applyFrame(gl::Renderer& renderer, const ProjectorFrame& frame, cv::Size ou
         if (fresh || !uploadedMap || *uploadedMap != frame.mapVersion) {
             if (frame.map->mapX.size() == out) {
                 renderer.setMap(frame.map->mapX, frame.map->mapY);
+                renderer.setBlendMask(frame.map->blend);
             } else {
                 // Another output size than the calibrated one: the map's
                 // grid is resampled, its values (content px) kept.
-                cv::Mat x, y;
+                cv::Mat x, y, blend;
                 cv::resize(frame.map->mapX, x, out, 0, 0, cv::INTER_NEAREST);
                 cv::resize(frame.map->mapY, y, out, 0, 0, cv::INTER_NEAREST);
+                if (!frame.map->blend.empty()) cv::resize(frame.map->blend, blend, out, 0, 0, cv::INTER_LINEAR);
                 renderer.setMap(x, y);
+                renderer.setBlendMask(blend);
             }
             if (uploadedMap) *uploadedMap = frame.mapVersion;
         }
     } else {
         renderer.setHomography(outputHomography(frame, out));
+        // A blend mask belongs to its map: none without one.
+        if (fresh || !uploadedMap || *uploadedMap != 0) renderer.setBlendMask(cv::Mat());
         if (uploadedMap) *uploadedMap = 0;
     }
     renderer.setGreenFrame(frame.greenFramePx);

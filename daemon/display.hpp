@@ -48,6 +48,9 @@ struct ProjectorFrame {
     // the output's size where that differs. `mapVersion` changes with it.
     struct Map {
         cv::Mat mapX, mapY;
+        // Several projectors: this output's blend mask (CV_32FC1, the map's
+        // size, [0, 1]), uploaded with the map; empty: none.
+        cv::Mat blend;
     };
     std::shared_ptr<const Map> map;
     uint64_t mapVersion = 0;

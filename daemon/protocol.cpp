@@ -185,7 +185,7 @@ ParseResult parseRequest(std::string_view line) {
             if (request.mode != "planar" && request.mode != "surface") return bad("'mode' must be 'planar' or 'surface'");
             break;
         case Command::Calibrate: {
-            if (auto e = onlyKeys(j, cmd, {"what", "image", "inner", "fd"})) return *e;
+            if (auto e = onlyKeys(j, cmd, {"what", "image", "camera", "inner", "fd"})) return *e;
             if (auto e = passedFd(j, &request.passedFd)) return *e;
             if (auto e = nonEmptyString(j, "what", &request.calibrate)) return *e;
             if (request.calibrate != "surface") return bad("'what' must be 'surface'");
@@ -193,6 +193,10 @@ ParseResult parseRequest(std::string_view line) {
                 if (auto e = nonEmptyString(j, "image", &request.image)) return *e;
             } else if (request.passedFd) {
                 return bad("'fd' needs 'image'");
+            }
+            if (j.contains("camera")) {
+                if (auto e = nonEmptyString(j, "camera", &request.camera)) return *e;
+                if (j.contains("image")) return bad("'camera' and 'image' exclude each other");
             }
             if (const auto it = j.find("inner"); it != j.end()) {
                 if (!it->is_array() || it->size() != 2 || !(*it)[0].is_number_integer() || !(*it)[1].is_number_integer())

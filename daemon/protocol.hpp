@@ -45,6 +45,9 @@ struct Request {
     // board's inner corners (0: the configured ones).
     std::string calibrate;
     std::string image;
+    // Or the viewer camera the daemon captures from: a V4L2 node ("/dev/...")
+    // or a libcamera camera id.
+    std::string camera;
     int innerCols = 0, innerRows = 0;
     // "fd": true - the file (Content) or directory (Snapshot, Record start)
     // comes as a descriptor passed with the request (SCM_RIGHTS), opened by

@@ -139,10 +139,12 @@ void Recorder::stop(OnStopped done) {
     worker_.post(std::move(job), /*reserved=*/true);
 }
 
-void writeSnapshot(int dir, const std::string& label, const cv::Mat& camera, const cv::Mat& output) {
+void writeSnapshot(int dir, const std::string& label, const cv::Mat& camera, const cv::Mat& output,
+                   const cv::Mat& second) {
     // Encoded first: a frame that cannot be encoded touches no file.
     const std::string cameraPng = encodePng(camera, label + "/camera.png");
     const std::string outputPng = output.empty() ? std::string() : encodePng(output, label + "/output.png");
+    const std::string secondPng = second.empty() ? std::string() : encodePng(second, label + "/output.1.png");
 
     std::random_device rd;
     char tmpName[32];
@@ -152,6 +154,7 @@ void writeSnapshot(int dir, const std::string& label, const cv::Mat& camera, con
     auto cleanUp = [&] {
         ::unlinkat(dir, (std::string(tmpName) + "/camera.png").c_str(), 0);
         ::unlinkat(dir, (std::string(tmpName) + "/output.png").c_str(), 0);
+        ::unlinkat(dir, (std::string(tmpName) + "/output.1.png").c_str(), 0);
         ::unlinkat(dir, tmpName, AT_REMOVEDIR);
     };
     try {
@@ -159,6 +162,7 @@ void writeSnapshot(int dir, const std::string& label, const cv::Mat& camera, con
         if (!tmp) throw std::runtime_error("Failed to open " + label + "/" + tmpName + ": " + std::strerror(errno));
         writeAtAtomic(tmp.get(), "camera.png", cameraPng, label);
         if (!output.empty()) writeAtAtomic(tmp.get(), "output.png", outputPng, label);
+        if (!second.empty()) writeAtAtomic(tmp.get(), "output.1.png", secondPng, label);
         // Both files are whole on disk: now the renames, which on one file
         // system do not fail for want of space.
         auto move = [&](const char* name) {
@@ -169,6 +173,8 @@ void writeSnapshot(int dir, const std::string& label, const cv::Mat& camera, con
         move("camera.png");
         if (!output.empty()) move("output.png");
         else ::unlinkat(dir, "output.png", 0);
+        if (!second.empty()) move("output.1.png");
+        else ::unlinkat(dir, "output.1.png", 0);
     } catch (...) {
         cleanUp();
         throw;

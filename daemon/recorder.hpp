@@ -70,7 +70,8 @@ private:
 // An empty output image removes an older output.png (the set is the
 // camera frame alone). Blocking: run it on the worker. Throws
 // std::runtime_error naming `label`.
-void writeSnapshot(int dir, const std::string& label, const cv::Mat& camera, const cv::Mat& output);
+void writeSnapshot(int dir, const std::string& label, const cv::Mat& camera, const cv::Mat& output,
+                   const cv::Mat& second = cv::Mat());
 
 // PNG-encodes an image; throws std::runtime_error naming `label`.
 std::string encodePng(const cv::Mat& image, const std::string& label);

@@ -22,36 +22,57 @@ nlohmann::json stageEvent(const std::string& stage) {
 
 }  // namespace
 
-void Daemon::loadSurfaceMap() {
-    const std::string path = statePath(config_, config_.surfaceMap);
-    surface_.map.reset();
-    surface_.problem.clear();
+std::optional<SurfaceMap> Daemon::loadOneSurfaceMap(const std::string& path) {
     std::error_code ec;
     if (!std::filesystem::exists(path, ec) && !ec) {
         if (surface_.mode) surface_.problem = "no surface map " + path + "; run calibrate surface";
-    } else {
+        return std::nullopt;
+    }
+    try {
+        SurfaceMap m = parseSurfaceMap(drivers::readStateFile(path), path);
+        if (m.content != cv::Size(config_.contentWidth, config_.contentHeight)) {
+            // Not corrupt, made for other content: kept for a
+            // configuration that matches it.
+            surface_.problem = path + ": made for content " + std::to_string(m.content.width) + "x" +
+                               std::to_string(m.content.height) + ", the content is " +
+                               std::to_string(config_.contentWidth) + "x" + std::to_string(config_.contentHeight) +
+                               "; run calibrate surface again";
+            return std::nullopt;
+        }
+        m.version = surface_.nextVersion++;
+        return m;
+    } catch (const drivers::UnreadableFile& e) {
+        surface_.problem = std::string(e.what()) + "; kept";
+    } catch (const std::exception& e) {
+        surface_.problem = std::string("bad surface map: ") + e.what();
         try {
-            SurfaceMap m = parseSurfaceMap(drivers::readStateFile(path), path);
-            if (m.content != cv::Size(config_.contentWidth, config_.contentHeight)) {
-                // Not corrupt, made for other content: kept for a
-                // configuration that matches it.
-                surface_.problem = path + ": made for content " + std::to_string(m.content.width) + "x" +
-                                   std::to_string(m.content.height) + ", the content is " +
-                                   std::to_string(config_.contentWidth) + "x" + std::to_string(config_.contentHeight) +
-                                   "; run calibrate surface again";
-            } else {
-                m.version = surface_.nextVersion++;
-                surface_.map = std::move(m);
-            }
-        } catch (const drivers::UnreadableFile& e) {
-            surface_.problem = std::string(e.what()) + "; kept";
-        } catch (const std::exception& e) {
-            surface_.problem = std::string("bad surface map: ") + e.what();
-            try {
-                surface_.problem += "; set aside as " + drivers::setAsideCorrupt(path);
-            } catch (const std::exception& moved) {
-                surface_.problem += std::string("; ") + moved.what();
-            }
+            surface_.problem += "; set aside as " + drivers::setAsideCorrupt(path);
+        } catch (const std::exception& moved) {
+            surface_.problem += std::string("; ") + moved.what();
+        }
+    }
+    return std::nullopt;
+}
+
+void Daemon::loadSurfaceMap() {
+    const std::string path = statePath(config_, config_.surfaceMap);
+    surface_.map.reset();
+    surface_.secondMap.reset();
+    surface_.problem.clear();
+    surface_.map = loadOneSurfaceMap(path);
+    if (config_.surfaceProjectors == 2 && surface_.map) {
+        surface_.secondMap = loadOneSurfaceMap(secondMapPath(path));
+        if (surface_.secondMap && surface_.secondMap->targetRect != surface_.map->targetRect) {
+            // Each projector's map places the content in the same rectangle:
+            // two that do not are from different calibrations.
+            surface_.problem = path + " and " + surface_.secondMap->path +
+                               " are from different calibrations (their target rectangles differ); run calibrate surface";
+            surface_.secondMap.reset();
+        }
+        if (!surface_.secondMap) {
+            if (surface_.problem.empty())
+                surface_.problem = "no map for the second projector (" + secondMapPath(path) + "); run calibrate surface";
+            surface_.map.reset();
         }
     }
     if (!surface_.problem.empty()) logLine(surface_.problem);
@@ -59,12 +80,63 @@ void Daemon::loadSurfaceMap() {
         surface_.mode = false;
         logLine("surface mode asked for without a usable map: running in planar mode");
     }
+    cv::Size projector = pair_ ? cv::Size(pair_->projector.width, pair_->projector.height) : cv::Size();
+    if (projector.empty() && surface_.map) projector = surface_.map->map->mapX.size();
+    openSecondOutput(projector);
+}
+
+void Daemon::openSecondOutput(cv::Size projector) {
+    if (config_.surfaceProjectors < 2 || surface_.second || projector.empty()) return;
+    if (config_.display == DisplayKind::Kms) {
+        Config second = config_;
+        second.displayConnector = config_.surfaceSecondConnector;
+        surface_.second = makeDisplay(second, loop_, nullptr, projector);
+    } else {
+        // The simulated rig and headless set-ups: drawn offscreen, seen
+        // through snapshots (and the simulated viewer camera).
+        surface_.second = std::make_unique<HeadlessDisplay>(makeOffscreenRenderer(config_.renderer), projector);
+    }
+    surface_.dark = cv::Mat::zeros(projector, CV_8UC3);
+    logLine("second projector's output: " + surface_.second->describe());
+}
+
+void Daemon::showSecondOutput(const cv::Mat& content, uint64_t contentVersion) {
+    if (!surface_.second) return;
+    ProjectorFrame f;
+    const bool mapped = !surface_.pattern && surface_.mode && surface_.secondMap;
+    if (mapped) {
+        f.content = content;
+        f.map = surface_.secondMap->map;
+        f.mapVersion = surface_.secondMap->version;
+    } else {
+        // The board while it is this projector's turn, black otherwise
+        // (planar mode corrects the first projector only).
+        f.content = surface_.pattern && surface_.lit == 1 ? surface_.pattern->image : surface_.dark;
+        f.prewarp = Eigen::Matrix3d::Identity();
+        f.projectorSize = f.content.size();
+    }
+    if (mapped) {
+        f.contentVersion = contentVersion;
+    } else {
+        if (f.content.data != surface_.secondShown.data) ++surface_.secondContentVersion;
+        f.contentVersion = surface_.secondContentVersion | (uint64_t{1} << 63);
+    }
+    const uint64_t mapVersion = mapped ? f.mapVersion : 0;
+    // Drawn when what it shows changed: the second output has no tracker
+    // to feed.
+    if (f.content.data == surface_.secondShown.data && mapVersion == surface_.secondShownMap) return;
+    surface_.secondShown = f.content;
+    surface_.secondShownMap = mapVersion;
+    f.greenFramePx = 0;
+    surface_.second->show(f);
 }
 
 bool Daemon::surfaceFrame(ProjectorFrame& out) {
+    showSecondOutput(out.content, out.contentVersion);
     if (surface_.pattern) {
-        // The board fills the projector image as it is, nothing warped.
-        const cv::Mat& image = surface_.pattern->image;
+        // The board fills the projector image as it is, nothing warped (or
+        // black while the second projector shows it).
+        const cv::Mat& image = surface_.lit == 0 ? surface_.pattern->image : surface_.dark;
         if (image.data != shownContent_.data) {
             shownContent_ = image;
             ++contentVersion_;
@@ -93,8 +165,13 @@ void Daemon::showSurfacePattern() {
 void Daemon::surfaceStatus(nlohmann::json& j) const {
     j["mode"] = modeName(surface_.mode);
     if (surface_.map) j["surface"] = surfaceMapJson(*surface_.map);
+    if (surface_.map && surface_.secondMap) j["surface"]["second"] = surfaceMapJson(*surface_.secondMap);
+    if (config_.surfaceProjectors > 1) j["projectors"] = config_.surfaceProjectors;
     if (!surface_.problem.empty()) j["surface_error"] = surface_.problem;
-    if (surface_.pattern) j["calibrating"] = "surface";
+    if (surface_.pattern) {
+        j["calibrating"] = "surface";
+        if (config_.surfaceProjectors > 1) j["calibrating_projector"] = surface_.lit;
+    }
 }
 
 std::optional<nlohmann::json> Daemon::surfaceCommand(const Request& request, RequestContext& context) {
@@ -115,13 +192,23 @@ std::optional<nlohmann::json> Daemon::surfaceCommand(const Request& request, Req
     }
     nlohmann::json reply = {{"mode", modeName(surface_.mode)}};
     if (surface_.map) reply["surface"] = surfaceMapJson(*surface_.map);
+    if (surface_.map && surface_.secondMap) reply["surface"]["second"] = surfaceMapJson(*surface_.secondMap);
     return okReply(std::move(reply));
 }
 
 std::optional<nlohmann::json> Daemon::calibrateSurface(const Request& request, RequestContext& context) {
     if (surface_.pattern) return errorReply(errc::kFailed, "a surface calibration is already running");
     SurfaceCalibration c;
-    if (request.passedFd) {
+    if (!request.camera.empty()) {
+        // The daemon opens it with its own rights: a V4L2 capture node or a
+        // libcamera id, never another path.
+        const std::string& cam = request.camera;
+        const bool node = cam.rfind("/dev/video", 0) == 0 || cam.rfind("/dev/v4l/", 0) == 0;
+        if (cam.find("..") != std::string::npos || (cam[0] == '/' && !node))
+            return errorReply(errc::kBadRequest, "'camera' must be a V4L2 node (/dev/videoN, /dev/v4l/...) or a "
+                                                 "libcamera camera id, not " + cam);
+        c.camera = cam;
+    } else if (request.passedFd) {
         const std::string problem = checkPassedFile(context.fd.get());
         if (!problem.empty()) return errorReply(errc::kPermissionDenied, problem);
         c.fd = std::make_shared<drivers::UniqueFd>(std::move(context.fd));
@@ -136,8 +223,9 @@ std::optional<nlohmann::json> Daemon::calibrateSurface(const Request& request, R
                           "calibrate surface needs the viewer camera's photograph of the projected board (\"image\"; "
                           "keystonectl calibrate surface --image FILE): only the simulated rig renders its own");
     }
-    c.label = request.image.empty() ? std::string("the simulated viewer camera's capture")
-                                    : (c.path.empty() ? request.image : c.path);
+    c.label = !c.camera.empty()        ? "viewer camera " + c.camera
+              : request.image.empty() ? std::string("the simulated viewer camera's capture")
+                                      : (c.path.empty() ? request.image : c.path);
     // The board fills the projector image the output is calibrated for.
     cv::Size projector;
     if (pair_) projector = cv::Size(pair_->projector.width, pair_->projector.height);
@@ -157,22 +245,57 @@ std::optional<nlohmann::json> Daemon::calibrateSurface(const Request& request, R
     c.maxRmsPx = config_.surfaceMaxRmsPx;
     c.seed = config_.simSeed + framesProcessed_;
     c.mapPath = statePath(config_, config_.surfaceMap);
-    const uint64_t client = context.client;
+    c.projectors = config_.surfaceProjectors;
+    if (c.projectors > 1 && (c.fd || !c.path.empty()))
+        return errorReply(errc::kFailed,
+                          "two projectors are calibrated from one capture each, the board on one projector at a "
+                          "time: a single photograph cannot be taken for both (--camera DEVICE captures each; "
+                          "the simulated rig renders its own)");
+    openSecondOutput(projector);
+    if (c.projectors > 1 && !surface_.second)
+        return errorReply(errc::kFailed, "the second projector's output could not be opened");
+    if (surface_.dark.size() != projector) surface_.dark = cv::Mat::zeros(projector, CV_8UC3);
+    surface_.pattern = c.pattern;
+    surface_.lit = 0;
+    if (worker_->pending() >= worker_->capacity()) {
+        surface_.pattern.reset();
+        return errorReply(errc::kBusy, "the daemon's file worker is full; try again shortly");
+    }
+    surfaceCapture(std::move(c), {}, context.client);
+    setState(paused_ ? State::Paused : State::Surface);
+    return std::nullopt;
+}
 
-    auto detect = [this, c, client]() -> Worker::Completion {
+void Daemon::surfaceCapture(SurfaceCalibration c, std::vector<SurfaceDetected> done, uint64_t client) {
+    c.lit = static_cast<int>(done.size());
+    surface_.lit = c.lit;
+    showSurfacePattern();
+    nlohmann::json event = stageEvent("projecting");
+    event["inner"] = {c.pattern->inner.width, c.pattern->inner.height};
+    event["projector"] = {c.pattern->image.cols, c.pattern->image.rows};
+    if (c.projectors > 1) event["output"] = c.lit;
+    server_->broadcast(event);
+
+    auto detect = [this, c, done, client]() -> Worker::Completion {
         const SurfaceDetected d = captureAndDetect(c);
-        return [this, c, d, client] {
+        return [this, c, done, d, client]() mutable {
             if (!d.error.empty()) {
-                surfaceCalibrationFailed(client, d.error);
+                surfaceCalibrationFailed(client, (c.projectors > 1 ? "projector " + std::to_string(c.lit) + ": " : "") + d.error);
                 return;
             }
-            nlohmann::json event = stageEvent("detected");
-            event["corners"] = d.corners.size();
-            event["ms"] = d.ms;
-            server_->broadcast(event);
-            auto fit = [this, c, d, client]() -> Worker::Completion {
-                const SurfaceStored s = fitAndStore(c, d);
-                return [this, s, d, client] {
+            nlohmann::json detected = stageEvent("detected");
+            detected["corners"] = d.corners.size();
+            detected["ms"] = d.ms;
+            if (c.projectors > 1) detected["output"] = c.lit;
+            server_->broadcast(detected);
+            done.push_back(d);
+            if (static_cast<int>(done.size()) < c.projectors) {
+                surfaceCapture(std::move(c), std::move(done), client);
+                return;
+            }
+            auto fit = [this, c, done, client]() -> Worker::Completion {
+                const SurfaceStored s = fitAndStore(c, done);
+                return [this, s, done, client] {
                     if (!s.error.empty()) {
                         surfaceCalibrationFailed(client, s.error);
                         return;
@@ -180,14 +303,18 @@ std::optional<nlohmann::json> Daemon::calibrateSurface(const Request& request, R
                     surface_.pattern.reset();
                     surface_.map = s.map;
                     surface_.map->version = surface_.nextVersion++;
+                    surface_.secondMap = s.secondMap;
+                    if (surface_.secondMap) surface_.secondMap->version = surface_.nextVersion++;
                     surface_.problem.clear();
                     surface_.mode = true;
                     saveState();
                     setState(paused_ ? State::Paused : State::Surface);
                     nlohmann::json figures = s.figures;
                     figures["map"] = surface_.map->path;
-                    figures["corners"] = d.corners.size();
-                    figures["detect_ms"] = d.ms;
+                    figures["corners"] = done.front().corners.size();
+                    double detectMs = 0;
+                    for (const auto& each : done) detectMs += each.ms;
+                    figures["detect_ms"] = detectMs;
                     figures["fit_ms"] = s.ms;
                     nlohmann::json stored = stageEvent("stored");
                     stored.update(figures);
@@ -197,26 +324,18 @@ std::optional<nlohmann::json> Daemon::calibrateSurface(const Request& request, R
                     server_->reply(client, okReply(std::move(figures)));
                 };
             };
-            // One calibration at a time: its second job may pass the bound.
+            // One calibration at a time: its later jobs may pass the bound.
             worker_->post(std::move(fit), /*reserved=*/true);
         };
     };
-    surface_.pattern = c.pattern;
-    if (!worker_->post(std::move(detect))) {
-        surface_.pattern.reset();
-        return errorReply(errc::kBusy, "the daemon's file worker is full; try again shortly");
-    }
-    setState(paused_ ? State::Paused : State::Surface);
-    showSurfacePattern();
-    nlohmann::json event = stageEvent("projecting");
-    event["inner"] = {inner.width, inner.height};
-    event["projector"] = {projector.width, projector.height};
-    server_->broadcast(event);
-    return std::nullopt;
+    // The first job was checked for room by the command; the later ones
+    // belong to a calibration already under way.
+    worker_->post(std::move(detect), /*reserved=*/true);
 }
 
 void Daemon::surfaceCalibrationFailed(uint64_t client, const std::string& why) {
     surface_.pattern.reset();
+    surface_.lit = 0;
     // The next frame shows what was shown before.
     if (!surface_.mode) setState(paused_ ? State::Paused : State::Searching);
     nlohmann::json event = stageEvent("failed");

@@ -2,12 +2,14 @@
 
 #include <chrono>
 #include <cmath>
+#include <filesystem>
 #include <opencv2/imgcodecs.hpp>
 #include <stdexcept>
 
 #include "daemon/dir_files.hpp"
 #include "drivers/files.hpp"
 #include "sim/checkerboard_capture.hpp"
+#include "sim/checkerboard_cases.hpp"
 #include "vision/surface/surface_fit.hpp"
 #include "vision/surface/warp_map.hpp"
 
@@ -40,6 +42,7 @@ SurfaceMap parseSurfaceMap(const std::string& yaml, const std::string& origin) {
     auto map = std::make_shared<ProjectorFrame::Map>();
     map->mapX = std::move(w.mapX);
     map->mapY = std::move(w.mapY);
+    map->blend = std::move(w.blend);
     m.map = std::move(map);
     m.targetRect = w.targetRect;
     m.content = w.content;
@@ -60,15 +63,19 @@ nlohmann::json surfaceMapJson(const SurfaceMap& m) {
             {"content", {m.content.width, m.content.height}},
             {"target_rect", {r.x, r.y, r.width, r.height}},
             {"rms_camera_px", m.rmsCameraPx},
-            {"rms_projector_px", m.rmsProjectorPx}};
+            {"rms_projector_px", m.rmsProjectorPx},
+            {"blended", !m.map->blend.empty()}};
 }
 
-cv::Mat renderSimulatedViewerCapture(const cv::Mat& projectorImage, uint64_t seed) {
-    sim::CaptureScene scene = sim::defaultCaptureScene(sim::makeCylinderSurface(1.2), {640, 480});
-    scene.projectors.front() = sim::aimedProjector(scene, projectorImage.size(), Eigen::Vector3d(0.02, -0.12, 0.05),
-                                                   Eigen::Vector3d::Zero());
-    const sim::CheckerboardCapture capture(std::move(scene));
-    return capture.render({projectorImage}, seed);
+std::string secondMapPath(const std::string& path) {
+    const std::filesystem::path p(path);
+    return (p.parent_path() / (p.stem().string() + ".1" + p.extension().string())).string();
+}
+
+cv::Mat renderSimulatedViewerCapture(const std::vector<cv::Mat>& projectorImages, uint64_t seed) {
+    const cv::Size size = projectorImages.front().empty() ? projectorImages.back().size() : projectorImages.front().size();
+    const sim::CheckerboardCapture capture(sim::viewerRigScene(size, static_cast<int>(projectorImages.size())));
+    return capture.render(projectorImages, seed);
 }
 
 SurfaceDetected captureAndDetect(const SurfaceCalibration& c) {
@@ -76,13 +83,17 @@ SurfaceDetected captureAndDetect(const SurfaceCalibration& c) {
     SurfaceDetected d;
     cv::Mat image;
     try {
-        if (c.fd || !c.path.empty()) {
+        if (!c.camera.empty()) {
+            image = captureViewerCamera(c.camera, {1024, 768});
+        } else if (c.fd || !c.path.empty()) {
             const std::string bytes = c.fd ? readAll(c.fd->get(), kMaxPhotoBytes, c.label) : drivers::readFile(c.path);
             image = cv::imdecode(cv::Mat(1, static_cast<int>(bytes.size()), CV_8U, const_cast<char*>(bytes.data())),
                                  cv::IMREAD_COLOR);
             if (image.empty()) throw std::runtime_error(c.label + ": not an image OpenCV can decode");
         } else {
-            image = renderSimulatedViewerCapture(c.pattern->image, c.seed);
+            std::vector<cv::Mat> shown(static_cast<size_t>(c.projectors));
+            shown[static_cast<size_t>(c.lit)] = c.pattern->image;
+            image = renderSimulatedViewerCapture(shown, c.seed + static_cast<uint64_t>(c.lit));
         }
     } catch (const std::exception& e) {
         d.error = e.what();
@@ -100,37 +111,62 @@ SurfaceDetected captureAndDetect(const SurfaceCalibration& c) {
     return d;
 }
 
-SurfaceStored fitAndStore(const SurfaceCalibration& c, const SurfaceDetected& d) {
+SurfaceStored fitAndStore(const SurfaceCalibration& c, const std::vector<SurfaceDetected>& detected) {
     const auto t0 = std::chrono::steady_clock::now();
     SurfaceStored s;
     try {
-        vision::surface::ProjectorCorners corners;
-        corners.projector = c.pattern->image.size();
-        corners.projected = c.pattern->corners;
-        corners.seen = d.corners;
+        std::vector<vision::surface::ProjectorCorners> corners;
+        for (const SurfaceDetected& d : detected) {
+            vision::surface::ProjectorCorners p;
+            p.projector = c.pattern->image.size();
+            p.projected = c.pattern->corners;
+            p.seen = d.corners;
+            corners.push_back(std::move(p));
+        }
         vision::surface::SurfaceFitOptions options;
         options.maxRmsCameraPx = c.maxRmsPx;
         const vision::surface::SurfaceFit fit =
-            vision::surface::fitSurface({corners}, c.pattern->inner, c.content, d.camera, options);
+            vision::surface::fitSurface(corners, c.pattern->inner, c.content, detected.front().camera, options);
         if (!fit.ok) {
             s.error = c.label + ": " + fit.reason;
             return s;
         }
-        const auto& m = fit.mappings.front();
-        const std::string text = vision::surface::serializeWarpMap(fit.maps.front(), m.rmsCameraPx, m.rmsProjectorPx);
-        // Read back before it replaces anything: what is stored is what runs.
-        SurfaceMap parsed = parseSurfaceMap(text, c.mapPath);
-        drivers::writeFileAtomic(c.mapPath, text);
-        s.map = std::move(parsed);
+        // Every map is serialised and read back before anything is
+        // replaced: what is stored is what runs.
+        std::vector<std::string> texts, paths;
+        std::vector<SurfaceMap> parsed;
+        for (size_t i = 0; i < fit.maps.size(); ++i) {
+            const auto& m = fit.mappings[i];
+            texts.push_back(vision::surface::serializeWarpMap(fit.maps[i], m.rmsCameraPx, m.rmsProjectorPx));
+            paths.push_back(i == 0 ? c.mapPath : secondMapPath(c.mapPath));
+            parsed.push_back(parseSurfaceMap(texts.back(), paths.back()));
+        }
+        for (size_t i = texts.size(); i-- > 0;) drivers::writeFileAtomic(paths[i], texts[i]);
+        s.map = std::move(parsed[0]);
+        if (parsed.size() > 1) s.secondMap = std::move(parsed[1]);
         const cv::Rect2d& r = fit.targetRect;
+        const auto& m = fit.mappings.front();
         s.figures = {{"rms_camera_px", m.rmsCameraPx},
                      {"max_camera_px", m.maxCameraPx},
                      {"rms_projector_px", m.rmsProjectorPx},
                      {"patches", m.cellsCamFromProj},
                      {"target_rect", {r.x, r.y, r.width, r.height}}};
+        if (fit.mappings.size() > 1) {
+            nlohmann::json each = nlohmann::json::array();
+            for (size_t i = 0; i < fit.mappings.size(); ++i) {
+                const auto& f = fit.mappings[i];
+                each.push_back({{"map", paths[i]},
+                                {"rms_camera_px", f.rmsCameraPx},
+                                {"max_camera_px", f.maxCameraPx},
+                                {"rms_projector_px", f.rmsProjectorPx},
+                                {"patches", f.cellsCamFromProj}});
+            }
+            s.figures["projectors"] = std::move(each);
+        }
     } catch (const std::exception& e) {
         s.error = e.what();
         s.map.reset();
+        s.secondMap.reset();
     }
     s.ms = msSince(t0);
     return s;

@@ -40,10 +40,23 @@ struct SurfaceState {
     bool mode = false;  // surface mode (else planar)
     std::optional<SurfaceMap> map;
     std::string problem;  // why the stored map is not in use, for status
-    // While a calibration runs: the pattern on the display.
+    // While a calibration runs: the pattern on the display, and which
+    // projector shows it (the other shows black).
     std::shared_ptr<const vision::surface::CheckerboardPattern> pattern;
+    int lit = 0;
     uint64_t nextVersion = 1;
+    // [surface] projectors = 2: the second projector's output and map. With
+    // two projectors surface mode needs both maps, made by one calibration.
+    std::unique_ptr<Display> second;
+    std::optional<SurfaceMap> secondMap;
+    cv::Mat dark;          // black, the projector's size: the projector not showing the board
+    cv::Mat secondShown;   // the image last handed to the second output
+    uint64_t secondContentVersion = 0, secondShownMap = ~uint64_t{0};
 };
+
+// Where the second projector's map is stored beside `path`: its name with
+// ".1" before the extension (surface_map.yml -> surface_map.1.yml).
+std::string secondMapPath(const std::string& path);
 
 // Parses a stored map's text (CONVENTIONS.md MAP.yml plus the fit's
 // figures). Throws std::runtime_error naming `origin` and the key.
@@ -55,15 +68,18 @@ nlohmann::json surfaceMapJson(const SurfaceMap& m);
 // A surface calibration's inputs, by value for the worker.
 struct SurfaceCalibration {
     std::shared_ptr<const vision::surface::CheckerboardPattern> pattern;
+    int projectors = 1;  // 2: both show the board in turn, and are fitted together
+    int lit = 0;         // the projector showing the board for this capture
     cv::Size content;
     double maxRmsPx = 1.0;
     // The photograph: a passed descriptor, else a path, else (neither)
     // rendered by the simulated viewer camera.
     std::shared_ptr<drivers::UniqueFd> fd;
     std::string path;
+    std::string camera;  // else the viewer camera to capture from (V4L2 node or libcamera id)
     std::string label;  // the photograph's name, for messages
     uint64_t seed = 1;
-    std::string mapPath;  // where the map is stored
+    std::string mapPath;  // where the map is stored (the second's: secondMapPath)
 };
 
 // Stage one: the photograph, read or rendered, and the board found in it.
@@ -75,17 +91,27 @@ struct SurfaceDetected {
 };
 SurfaceDetected captureAndDetect(const SurfaceCalibration& c);
 
-// Stage two: the fit, refused when too poor, and the map stored atomically.
+// Stage two: the fit of every projector's corners (`detected`, one per
+// projector), refused when too poor, and the maps stored atomically (the
+// second's first, so a first map never names a second from another fit).
 struct SurfaceStored {
     std::string error;  // empty: stored
-    std::optional<SurfaceMap> map;
+    std::optional<SurfaceMap> map, secondMap;
     nlohmann::json figures;  // for the reply
     double ms = 0;
 };
-SurfaceStored fitAndStore(const SurfaceCalibration& c, const SurfaceDetected& d);
+SurfaceStored fitAndStore(const SurfaceCalibration& c, const std::vector<SurfaceDetected>& detected);
 
-// The simulated viewer camera's 640x480 photograph of `projectorImage`
-// thrown onto a concave cylinder (r = 1.2 m) 2 m away.
-cv::Mat renderSimulatedViewerCapture(const cv::Mat& projectorImage, uint64_t seed);
+// One photograph from the viewer camera `camera` (a V4L2 node "/dev/..." or
+// a libcamera camera id), asked for at `size` (the driver picks the nearest):
+// the last frame after `settleSeconds` of auto-exposure, at least the third.
+// Throws std::runtime_error naming the camera and why (absent, busy, no
+// frames within `timeoutSeconds`). Blocks: for the worker.
+cv::Mat captureViewerCamera(const std::string& camera, cv::Size size, double settleSeconds = 1.0,
+                            double timeoutSeconds = 10.0);
+
+// The simulated viewer camera's photograph (sim::viewerRigScene) of the
+// projectors' images (an empty Mat: black).
+cv::Mat renderSimulatedViewerCapture(const std::vector<cv::Mat>& projectorImages, uint64_t seed);
 
 }  // namespace keystone::daemon

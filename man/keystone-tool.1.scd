@@ -52,6 +52,15 @@ renderer's warp to an image.
 	the warp map (map_x, map_y at the *--projector* size, target_rect) to
 	*--out* atomically. *--draw* writes the mesh, coverage and rectangle.
 
+*surface-sheet* *--before* _OUT.png_ *--after* _OUT.png_ *--pair* _OUT0.png_,_OUT1.png_ [*--pair-map* _MAP.yml_] [*--out* _DIR_]
+	The contact sheet of *make demo-surface*: what the simulated viewer
+	camera sees of the daemon's outputs (its snapshots) on the rig's
+	concave screens, side by side: before calibration, after it, and two
+	projectors blended (their two outputs). With *--pair-map* (the first
+	projector's stored map) it draws the target rectangle and prints how
+	far the columns' luminance there strays from their median. Writes
+	_DIR_/surface-sheet.png (default demo-out).
+
 *calibrate-camera* _IMAGE_... *--inner* _COLSxROWS_ *--square* _METRES_ *--out* _FILE.yml_ [*--json*]
 	Calibrate the camera's intrinsics from photographs of a printed
 	checkerboard with *--inner* inner corners and squares of *--square*

@@ -65,7 +65,8 @@ user to it to let them control the daemon.
 
 *snapshot* _DIR_
 	Save the current camera frame and projector output as _camera.png_ and
-	_output.png_ into _DIR_.
+	_output.png_ into _DIR_; with two projectors the second's output as
+	_output.1.png_.
 
 *record start* _DIR_, *record stop*
 	Record the camera frames into a replay directory (see *keystoned*(8),
@@ -80,12 +81,18 @@ user to it to let them control the daemon.
 	surface map (curved screens). Surface mode is refused while there is no
 	usable map.
 
-*calibrate surface* [*--image* _FILE_] [*--inner* _COLS_x_ROWS_]
-	Project the checkerboard, fit the viewer camera's photograph of it
-	(_FILE_, opened with your rights and passed to the daemon; the
-	simulated rig renders one without *--image*), store the surface map and
-	switch to surface mode. A failure says why and keeps the previous map.
-	_--inner_ overrides the configured board.
+*calibrate surface* [*--camera* _DEVICE_ | *--image* _FILE_] [*--inner* _COLS_x_ROWS_]
+	Project the checkerboard, fit the viewer camera's photograph of it,
+	store the surface map and switch to surface mode. The photograph comes
+	from _DEVICE_, a camera where the audience is that the daemon opens for
+	it (a V4L2 node, /dev/video_N_ or /dev/v4l/..., or a libcamera camera
+	id; asked for at 1024x768, the last frame after a second of
+	auto-exposure), or from _FILE_ (opened with your rights and passed to
+	the daemon); the simulated rig renders one without either. With two
+	projectors (*projectors* = 2 in *keystoned.conf*(5)) each shows the
+	board in turn and is photographed alone, so *--image* is refused
+	there. A failure says why and keeps the previous map. _--inner_
+	overrides the configured board.
 
 # EXIT STATUS
 

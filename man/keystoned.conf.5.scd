@@ -178,6 +178,21 @@ The simulated rig, with *source* = "sim".
 	The worst surface fit accepted, viewer camera pixels RMS at the
 	corners. Default: 1.0.
 
+*projectors* = 1 | 2
+	Two projectors seen by one viewer camera, as two outputs of this board:
+	*calibrate surface* shows the board on each in turn (the other black),
+	fits both together, places the content in one rectangle over the
+	union of their coverages and blends the overlap (gamma-correct masks
+	the renderer applies). The second projector's map is stored beside
+	the first as _FILE_.1._EXT_ (surface_map.1.yml). Surface mode needs
+	both maps from one calibration. With *[display]* *kind* = "kms" the
+	second output is *second_connector*; otherwise it renders offscreen
+	(its image in snapshots as output.1.png). Default: 1.
+
+*second_connector* = _NAME_
+	The second projector's DRM connector on the same card ("HDMI-A-2"),
+	with *kind* = "kms" and *projectors* = 2 only (and required there).
+
 # EXAMPLE
 
 ```

@@ -92,4 +92,20 @@ std::vector<CheckerboardCase> checkerboardHardCases(cv::Size camera) {
     return out;
 }
 
+CaptureScene viewerRigScene(cv::Size projector, int projectors) {
+    if (projectors < 1 || projectors > 2) throw std::invalid_argument("viewerRigScene: one or two projectors");
+    if (projectors == 1) {
+        CaptureScene scene = defaultCaptureScene(makeCylinderSurface(1.2), {640, 480});
+        scene.projectors.front() =
+            aimedProjector(scene, projector, Eigen::Vector3d(0.02, -0.12, 0.05), Eigen::Vector3d::Zero());
+        return scene;
+    }
+    CaptureScene scene = defaultCaptureScene(makeCylinderSurface(2.5), {640, 480});
+    scene.projectors.clear();
+    for (const double side : {-1.0, 1.0})
+        scene.projectors.push_back(aimedProjector(scene, projector, Eigen::Vector3d(0.3 * side, -0.12, 0.05),
+                                                  Eigen::Vector3d(0.22 * side, 0, 0), 1.9));
+    return scene;
+}
+
 }  // namespace keystone::sim

@@ -40,13 +40,15 @@ void usage(FILE* out) {
                  "  recalibrate                   forget the lock and search again\n"
                  "  content pattern NAME          checkerboard, grid, bars, white, black\n"
                  "  content image PATH | content video PATH\n"
-                 "  snapshot DIR                  save camera.png and output.png into DIR\n"
+                 "  snapshot DIR                  save camera.png and output.png (output.1.png: the second\n"
+                 "                                projector's) into DIR\n"
                  "  record start DIR | record stop\n"
                  "  subscribe [--count N]         print state changes and per-second figures\n"
                  "  mode planar|surface           correct for a plane (tracked) or by the stored surface map\n"
-                 "  calibrate surface [--image FILE] [--inner COLSxROWS]\n"
+                 "  calibrate surface [--camera DEVICE | --image FILE] [--inner COLSxROWS]\n"
                  "                                project the board, fit the viewer camera's photograph of it\n"
-                 "                                (the simulated rig renders one without --image), store the map\n"
+                 "                                (a V4L2 node or libcamera id the daemon captures from, or a\n"
+                 "                                file; the simulated rig renders one), store the map\n"
                  "files and directories are opened with your rights and passed to the daemon;\n"
                  "a refused connection (daemon busy or restarting) is retried for --retry SECONDS (2)\n"
                  "exit status: 0 ok, 1 error reply or unopenable file, 2 usage, 3 cannot connect\n");
@@ -230,9 +232,11 @@ void printHuman(const std::string& cmd, const json& r) {
     } else if (cmd == "mode") {
         std::printf("%s\n", r.value("mode", "?").c_str());
     } else if (cmd == "calibrate") {
-        std::printf("surface map %s: fit %.3f camera px RMS (%.3f worst), %.3f projector px RMS\n",
-                    r.value("map", "?").c_str(), r.value("rms_camera_px", 0.0), r.value("max_camera_px", 0.0),
-                    r.value("rms_projector_px", 0.0));
+        const nlohmann::json each = r.contains("projectors") ? r["projectors"] : nlohmann::json::array({r});
+        for (const auto& p : each)
+            std::printf("surface map %s: fit %.3f camera px RMS (%.3f worst), %.3f projector px RMS\n",
+                        p.value("map", "?").c_str(), p.value("rms_camera_px", 0.0), p.value("max_camera_px", 0.0),
+                        p.value("rms_projector_px", 0.0));
     } else if (cmd == "content") {
         std::printf("%s %s\n", r["content"].value("kind", "?").c_str(), r["content"].value("value", "?").c_str());
     } else {
@@ -263,7 +267,7 @@ int main(int argc, char** argv) {
     bool timeoutGiven = false;
     double retry = 2;
     long count = -1;
-    std::string image, inner;
+    std::string image, inner, viewerCamera;
     std::vector<std::string> args;
     for (int i = 1; i < argc; ++i) {
         const std::string a = argv[i];
@@ -284,6 +288,7 @@ int main(int argc, char** argv) {
         else if (a == "--retry") retry = std::atof(value());
         else if (a == "--image") image = value();
         else if (a == "--inner") inner = value();
+        else if (a == "--camera") viewerCamera = value();
         else if (a == "--version") {
             std::printf("keystonectl %s\n", KEYSTONE_VERSION);
             return kOk;
@@ -303,8 +308,8 @@ int main(int argc, char** argv) {
         return kUsage;
     }
     const std::string& cmd = args[0];
-    if ((!image.empty() || !inner.empty()) && cmd != "calibrate") {
-        std::fprintf(stderr, "keystonectl: --image and --inner belong to calibrate surface\n");
+    if ((!image.empty() || !inner.empty() || !viewerCamera.empty()) && cmd != "calibrate") {
+        std::fprintf(stderr, "keystonectl: --camera, --image and --inner belong to calibrate surface\n");
         return kUsage;
     }
     json request = {{"cmd", cmd}};
@@ -357,6 +362,11 @@ int main(int argc, char** argv) {
             }
             request["inner"] = {cols, rows};
         }
+        if (!image.empty() && !viewerCamera.empty()) {
+            std::fprintf(stderr, "keystonectl: calibrate surface takes --camera or --image, not both\n");
+            return kUsage;
+        }
+        if (!viewerCamera.empty()) request["camera"] = viewerCamera;
         if (!image.empty()) {
             passFd = openForDaemon(image, false);
             request["image"] = absoluteName(image);
