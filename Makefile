@@ -5,7 +5,7 @@ BUILD_TYPE ?= Release
 JOBS ?= $(shell nproc)
 CMAKE_FLAGS ?=
 
-.PHONY: all deps configure build test test-vm demo bench clean install
+.PHONY: all deps configure build test test-vm demo demo-surface bench clean install
 
 all: build
 
@@ -29,6 +29,9 @@ test-vm: build
 
 demo: build
 	./scripts/demo $(BUILD_DIR)
+
+demo-surface: build
+	./scripts/demo-surface $(BUILD_DIR)
 
 bench: build
 	$(BUILD_DIR)/bin/keystone-bench
