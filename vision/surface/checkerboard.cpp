@@ -251,11 +251,12 @@ CheckerboardDetection detectOnce(const cv::Mat& image, cv::Size inner, const Che
     std::nth_element(sp.begin(), sp.begin() + static_cast<ptrdiff_t>(sp.size() / 2), sp.end());
     const double medianSpacing = sp[sp.size() / 2];
     const detail::Envelope envelope = detail::shadingEnvelope(ws.half, medianSpacing, ws);
-    // The window: 0.3 x the distance to the nearest grid neighbour, at most
-    // 12 px.
+    // The window: half the distance to the nearest grid neighbour up to
+    // 9 px (a defocused corner's blur reaches that far on small squares),
+    // 0.3 x beyond that (sharp photographs), at most 12 px.
     const auto window = [&](double s) {
         return options.refineHalfWindow > 0 ? std::min(options.refineHalfWindow, 31)
-                                            : std::clamp(static_cast<int>(std::lround(0.3 * s)), 2, 12);
+                                            : std::clamp(static_cast<int>(std::lround(std::max(0.3 * s, std::min(0.5 * s, 9.0)))), 2, 12);
     };
     const auto refine = [&](double s, cv::Point2d& q) {
         return detail::refineCorner(smooth, envelope, window(s), q, ws.patch);
