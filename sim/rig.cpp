@@ -267,9 +267,10 @@ cv::Mat Rig::renderLinear(const cv::Mat& projectorImage, const Shot& shot) const
             m.n = wall.R.col(2);
             m.d = m.n.dot(wall.t);
             m.originWall = -m.RwT * wall.t;
-            const Eigen::Matrix3d Rck = wall.R * look_.cardPose.R;
+            const Pose cardPose = look_.cardMotion ? look_.cardMotion(0.5 * (t0 + t1)) : look_.cardPose;
+            const Eigen::Matrix3d Rck = wall.R * cardPose.R;
             m.RckT = Rck.transpose();
-            m.tck = wall.R * look_.cardPose.t + wall.t;
+            m.tck = wall.R * cardPose.t + wall.t;
             m.nk = Rck.col(2);
             m.dk = m.nk.dot(m.tck);
             // The fields a row sees over its whole exposure: every moment of

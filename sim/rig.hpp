@@ -59,6 +59,10 @@ struct WallLook {
     // the card's own frame).
     Eigen::Vector2d cardSize = Eigen::Vector2d::Zero();
     Pose cardPose;        // card frame -> wall frame
+    // A card that moves (held by hand): its pose at any time, seconds, card
+    // frame -> wall frame; when set it replaces cardPose, and the exposure's
+    // time samples see it move (motion blur).
+    std::function<Pose(double)> cardMotion;
     double cardAlbedo = 0.9;
     double wallAlbedoScale = 1.0;  // scales the wall (paint and fixtures, not the card); a dark background for calibration
     uint64_t seed = 1;             // texture seed

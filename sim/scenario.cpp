@@ -18,6 +18,7 @@
 #include <string>
 #include <utility>
 
+#include "sim/card_session.hpp"
 #include "sim/effects.hpp"
 #include "sim/random.hpp"
 #include "sim/scenario.hpp"
@@ -171,6 +172,13 @@ Motion motionFor(const std::string& name, uint64_t seed) {
                     s.roll = 2 * std::sin(2 * kPi * t / 8.3 + ph4);
                     return shake(s, t, 1.0);
                 }, 1.85, 5, 3};
+    if (name == "card")
+        return {name, static_cast<int>(std::lround(defaultCardSession().seconds() * 30)), [](double) {
+                    // On a table 3 m from the wall, facing it; the card moves.
+                    RigState s;
+                    s.C = Eigen::Vector3d(0, 0, -3.0);
+                    return s;
+                }, 3.0, 0, 0};
     if (name == "cylinder" || name == "heightfield")
         return {name, 180, [=](double t) {
                     RigState s;
@@ -223,6 +231,8 @@ std::vector<std::string> scenarioNames() {
     return {"still", "sweep", "distance", "tremor", "pan", "handheld", "cylinder", "heightfield", "hold"};
 }
 
+std::vector<std::string> calibrationScenarioNames() { return {"card"}; }
+
 Scenario makeScenario(const std::string& name, const ScenarioOptions& options) {
     if (options.frames < 0) throw std::invalid_argument("scenario frames must be >= 0");
     if (!(options.noiseSigma >= 0)) throw std::invalid_argument("scenario noise sigma must be >= 0");
@@ -273,6 +283,19 @@ Scenario makeScenario(const std::string& name, const ScenarioOptions& options) {
     poses.reserve(static_cast<size_t>(frames));
     for (int i = 0; i < frames; ++i) poses.push_back(trajectory(i / frameRate));
 
+    if (name == "card") {
+        // The projector-camera calibration session (sim/card_session.hpp):
+        // a white card held in front of a dark wall, in the light of a
+        // short exposure that blurs it while it is carried.
+        const CardSession session = defaultCardSession();
+        look.cardSize = session.cardSize;
+        look.cardMotion = cardMotion(session, pair, options.seed);
+        look.wallAlbedoScale = 0.15;
+        look.pictureFrame = false;
+        look.doorEdge = false;
+        optics.exposureMs = 8;
+        optics.timeSamples = 4;
+    }
     Scenario scene{name, Rig(std::move(pair), std::move(surface), look, optics), std::move(poses), frameRate,
                    greenFramePx, testContent(), options.seed, {}, {}, {}, {}};
     scene.trajectory = std::move(trajectory);

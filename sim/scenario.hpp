@@ -60,7 +60,9 @@ struct Scenario {
 // above), "cylinder" and "heightfield" (non-planar walls, slow sweep),
 // "hold" (held towards the wall at 2 m, 15 degrees yaw, 5 pitch, with tremor
 // and a slow drift: the operating envelope's base, its distance and angles
-// set by the geometry knobs).
+// set by the geometry knobs), "card" (the rig still before a dark wall, a
+// white card held at 12 poses in the projection: the projector-camera
+// calibration session of sim/card_session.hpp).
 // Throws std::invalid_argument for an unknown name.
 Scenario makeScenario(const std::string& name, const ScenarioOptions& options);
 
@@ -69,7 +71,11 @@ Scenario makeScenario(const std::string& name, const ScenarioOptions& options);
 // by Gaussian jitter of `jitterMs`; the poses (the truth) follow the capture
 // times. Needs the scenario's trajectory.
 void setCaptureTiming(Scenario& scene, double dropFraction, double jitterMs, uint64_t seed);
+// The tracking scenarios (every name but the calibration sessions).
 std::vector<std::string> scenarioNames();
+// The calibration sessions ("card"): not wall tracking, so the tracking
+// suites that loop over scenarioNames() leave them out.
+std::vector<std::string> calibrationScenarioNames();
 
 // Writes DIR/calibration.yml, DIR/scene.yml, DIR/frames/NNNNNN.png and
 // DIR/truth.jsonl (one JSON object per frame: "frame", "plane" {"n","d"}

@@ -54,6 +54,7 @@ int runSim(int argc, char** argv) {
         const std::string arg = argv[i];
         if (arg == "--list") {
             for (const auto& name : sim::scenarioNames()) std::printf("%s\n", name.c_str());
+            for (const auto& name : sim::calibrationScenarioNames()) std::printf("%s\n", name.c_str());
             return 0;
         }
         if (arg == "--help" || arg == "-h") {

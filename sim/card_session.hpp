@@ -1,0 +1,53 @@
+// A projector-camera calibration session on the simulated rig: the rig held
+// still 3 m from a dark wall while a person holds a white card of known
+// size in the projection, at one pose after another (seed 000's cardboard
+// with projected crosses). Between poses the card is carried smoothly to
+// the next; while held it trembles a little, as a hand does.
+#pragma once
+
+#include <Eigen/Core>
+#include <functional>
+#include <vector>
+
+#include "sim/rig.hpp"
+
+namespace keystone::sim {
+
+// One pose of the card: where in the projected picture its centre is (the
+// projector image, -1 .. 1 each way from the centre), how far from the
+// camera (metres, along its axis) and how it is turned (degrees: yaw turns
+// its right edge away from the viewer, pitch its bottom edge, roll about
+// its normal).
+struct CardPlacement {
+    double u = 0, v = 0;
+    double depth = 1.2;
+    double yawDeg = 0, pitchDeg = 0, rollDeg = 0;
+};
+
+struct CardSession {
+    Eigen::Vector2d cardSize{0.45, 0.32};  // metres
+    std::vector<CardPlacement> placements;
+    double holdSeconds = 0.7;        // still at each pose
+    double moveSeconds = 0.4;        // carried to the next
+    double tremorMm = 0.25;          // hand tremor, translation amplitude
+    double tremorDeg = 0.03;         // and rotation
+    double seconds() const { return static_cast<double>(placements.size()) * (holdSeconds + moveSeconds); }
+};
+
+// The default session: 12 poses at 0.9 .. 1.8 m, turned up to 25 degrees,
+// spread over the picture.
+CardSession defaultCardSession();
+
+// The rig's pose (wall in the camera frame) for the session: the wall 3 m
+// ahead, facing the camera.
+Pose cardSessionWall();
+
+// The card's pose in the wall frame at time t (seconds; the session
+// repeats), for WallLook::cardMotion. `pair` places the card in the
+// projector's picture; `seed` sets the tremor's phases.
+std::function<Pose(double)> cardMotion(const CardSession& session, const vision::ProCamPair& pair, uint64_t seed);
+
+// Placement i's card pose, card frame -> camera frame, without tremor.
+Pose cardInCamera(const CardSession& session, const vision::ProCamPair& pair, size_t i);
+
+}  // namespace keystone::sim

@@ -1,0 +1,63 @@
+// Solving a projector-camera calibration from card views (seed 000's method,
+// refined). A view is one pose of the card: its corners in the camera and
+// the projected crosses seen on it (vision/procam_calibration.hpp finds
+// both). The solve:
+//   1. each card's pose from its corners and size (IPPE);
+//   2. every cross's 3D point, its camera ray met with the card's plane;
+//      G by the normalised DLT, gross outliers (misread crosses) dropped;
+//   3. a bundle adjustment over the projector (fx, fy, cx, cy, R, t; no
+//      skew, no distortion) and every card's pose, minimising in the camera
+//      image both the card corners' reprojection and the crosses' (each
+//      cross's projector ray met with its card, projected into the camera).
+//      The crosses then also steady the card's tilt, which four corners
+//      alone fix poorly when the card faces the camera;
+//   4. some crosses are held out of 2 and 3: their back-projection error
+//      (camera ray met with the refined card, through G, against the pixel
+//      the projector drew them at) says how well the result predicts what
+//      it was not fitted to.
+// Pure: observations in, numbers out.
+#pragma once
+
+#include <Eigen/Core>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "vision/procam_calibration.hpp"
+
+namespace keystone::vision {
+
+struct ProCamView {
+    Quad2 corners;                          // TL TR BR BL, distorted camera px
+    std::vector<CrossObservation> crosses;  // identified crosses on the card
+};
+
+struct ProCamSolveOptions {
+    // Cross k of view v is held out when (7 k + v) % holdOutEvery == 0
+    // (0: none held out).
+    int holdOutEvery = 5;
+    int iterations = 30;  // Levenberg-Marquardt steps at most
+};
+
+struct ProCamSolution {
+    ProCamPair pair;  // the given camera, the recovered projector
+    Eigen::Matrix<double, 3, 4> G;
+    std::vector<CardPose> cards;  // refined, per view
+    int views = 0;
+    int points = 0;               // crosses fitted
+    int outliers = 0;             // crosses dropped as misread
+    double dltRmsPx = 0;          // the DLT's projector-pixel RMS before refinement
+    double fitRmsCameraPx = 0;    // corners and fitted crosses after refinement, camera px
+    std::vector<double> viewRmsCameraPx;  // per view
+    // Held-out crosses' back-projection error, projector px.
+    int heldOut = 0;
+    double heldOutMeanPx = 0, heldOutRmsPx = 0, heldOutMaxPx = 0;
+};
+
+// nullopt with `*why` set when the views do not determine the pair (fewer
+// than 2 views with crosses, fewer than 12 crosses, all on one plane).
+std::optional<ProCamSolution> solveProCam(const CameraModel& camera, const CrossGrid& grid,
+                                          const Eigen::Vector2d& cardSize, const std::vector<ProCamView>& views,
+                                          const ProCamSolveOptions& options, std::string* why);
+
+}  // namespace keystone::vision
