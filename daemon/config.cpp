@@ -154,7 +154,7 @@ Config parseConfig(const std::string& text, const std::string& path) {
     c.path = path;
     TableReader r(path, root);
     for (const auto& [key, value] : root) {
-        static const char* const kTables[] = {"daemon", "camera", "sim", "display", "content", "tracker", "surface"};
+        static const char* const kTables[] = {"daemon", "camera", "sim", "display", "content", "tracker", "surface", "calibration"};
         bool known = false;
         for (const char* t : kTables) known = known || key.str() == t;
         if (!known) r.fail(value, std::string(key.str()), "unknown table or key");
@@ -288,6 +288,10 @@ Config parseConfig(const std::string& text, const std::string& path) {
                            }},
                           {"max_rms_px", r.number(&c.surfaceMaxRmsPx, 0.0001, 100)},
                       });
+    r.read("calibration", {
+                              {"settle_frames", r.integer(&c.calibrationSettleFrames, 0, 30)},
+                              {"max_error_px", r.number(&c.calibrationMaxErrorPx, 0.01, 100)},
+                          });
 
     // Cross-key rules, reported at the key that has to change.
     if ((c.pixelFormat == "yuv420" && c.camera != CameraKind::Libcamera) ||

@@ -97,6 +97,10 @@ struct Config {
     int surfaceInnerCols = 16;              // the projected board's inner corners
     int surfaceInnerRows = 9;
     double surfaceMaxRmsPx = 1.0;           // a fit worse than this (camera px) is refused
+
+    // [calibration] (the live calibrations, daemon/live_calibration.hpp)
+    int calibrationSettleFrames = 2;     // camera frames between a pattern change and one that shows it
+    double calibrationMaxErrorPx = 1.0;  // a result worse than this (held-out / reprojection, px) is refused
 };
 
 // Parses TOML text; `path` names the file in errors. Unknown tables and

@@ -511,9 +511,10 @@ void Daemon::processFrame(const drivers::Frame& frame) {
     // Queued for the worker, or dropped and counted when it is behind:
     // never encoded here.
     if (recorder_) recorder_->addFrame(frame.image);
+    if (live_) liveFrame(frame);
     vision::TrackResult result;
     bool ran = false;
-    if (!paused_ && tracker_ && !surfaceActive()) {
+    if (!paused_ && tracker_ && !surfaceActive() && !live_) {
         const auto& cam = pair_->camera;
         if (frame.image.cols == cam.width && frame.image.rows == cam.height && frame.image.type() == CV_8UC3) {
             result = tracker_->process(frame.image, frame.timestamp);
@@ -551,6 +552,7 @@ void Daemon::processFrame(const drivers::Frame& frame) {
     if (pair_) out.projectorSize = cv::Size(pair_->projector.width, pair_->projector.height);
     out.greenFramePx = config_.greenFramePx;
     surfaceFrame(out);
+    liveOutput(out);
     display_->show(out);
     if (trace_) {
         if (!ran) result = vision::TrackResult{};
@@ -691,6 +693,8 @@ void Daemon::reload() {
     config_.surfaceInnerCols = next.surfaceInnerCols;
     config_.surfaceInnerRows = next.surfaceInnerRows;
     config_.surfaceMaxRmsPx = next.surfaceMaxRmsPx;
+    config_.calibrationSettleFrames = next.calibrationSettleFrames;
+    config_.calibrationMaxErrorPx = next.calibrationMaxErrorPx;
     server_->setControlGroup(resolveGroup(config_.controlGroup));
     server_->setMaxClients(config_.maxClients);
     if (config_.camera != CameraKind::Replay) periodUsec_ = static_cast<uint64_t>(1e6 / config_.frameRate);

@@ -19,6 +19,7 @@
 #include "daemon/control_server.hpp"
 #include "daemon/display.hpp"
 #include "daemon/event_loop.hpp"
+#include "daemon/live_calibration.hpp"
 #include "daemon/recorder.hpp"
 #include "daemon/surface_mode.hpp"
 #include "daemon/worker.hpp"
@@ -113,6 +114,13 @@ private:
     std::optional<nlohmann::json> surfaceCommand(const Request& request, RequestContext& context);
     std::optional<nlohmann::json> calibrateSurface(const Request& request, RequestContext& context);
     void surfaceCalibrationFailed(uint64_t client, const std::string& why);
+    // Live calibrations (daemon/live_calibration.cpp): started by a
+    // calibrate request, fed every camera frame, drawn on the output.
+    std::optional<nlohmann::json> calibrateLive(const Request& request, RequestContext& context);
+    void liveFrame(const drivers::Frame& frame);
+    bool liveOutput(ProjectorFrame& out);
+    void liveStatus(nlohmann::json& j) const;
+    void solveLive();
     // The file or directory a request names: the descriptor it passed, or
     // (root and the daemon's user only) nullptr and the path in `*path`. An
     // error reply when neither may be used.
@@ -160,6 +168,7 @@ private:
     // The last good correction: projected while searching again or paused.
     std::optional<Eigen::Matrix3d> prewarp_;
     SurfaceState surface_;
+    std::unique_ptr<LiveCalibration> live_;  // a live calibration, while one runs
     std::optional<vision::Plane> plane_;
     Eigen::Matrix3d H_cam_proj_ = Eigen::Matrix3d::Identity();
     cv::Mat lastCamera_;

@@ -68,8 +68,10 @@ std::optional<nlohmann::json> Daemon::handle(const Request& request, RequestCont
             return snapshot(request, context);
         case Command::Record:
             return record(request, context);
-        case Command::Mode:
         case Command::Calibrate:
+            if (request.calibrate != "surface") return calibrateLive(request, context);
+            [[fallthrough]];
+        case Command::Mode:
             return surfaceCommand(request, context);
         case Command::Subscribe:
             break;  // the server's own
@@ -107,6 +109,7 @@ nlohmann::json Daemon::status() const {
     if (!stateProblem_.empty()) j["state_error"] = stateProblem_;
     if (!frameSizeProblem_.empty()) j["frame_size_error"] = frameSizeProblem_;
     surfaceStatus(j);
+    liveStatus(j);
     if (frameErrors_) j["frame_errors"] = {{"count", frameErrors_}, {"last", frameErrorText_}};
     // The camera's exposure beats against the projector's colour sequence
     // (green seen in bands of rows): a longer exposure, or one a multiple of

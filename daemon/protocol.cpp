@@ -1,6 +1,7 @@
 #include "daemon/protocol.hpp"
 
 #include <array>
+#include <cmath>
 #include <initializer_list>
 
 namespace keystone::daemon {
@@ -106,6 +107,46 @@ const char* toString(ContentKind k) {
     return "?";
 }
 
+namespace {
+
+// calibrate projector {"card": [w, h]}, camera {"inner": [cols, rows],
+// "square": metres}, abort {}.
+ParseResult parseLiveCalibration(const json& j, const std::string& cmd, Request request) {
+    const auto number = [&](const json& v, double lo, double hi, double* out) {
+        if (!v.is_number()) return false;
+        *out = v.get<double>();
+        return std::isfinite(*out) && *out >= lo && *out <= hi;
+    };
+    if (request.calibrate == "abort") {
+        if (auto e = onlyKeys(j, cmd, {"what"})) return *e;
+        return request;
+    }
+    if (request.calibrate == "projector") {
+        if (auto e = onlyKeys(j, cmd, {"what", "card"})) return *e;
+        const auto it = j.find("card");
+        if (it == j.end()) return bad("'calibrate' 'projector' needs 'card': [width, height] in metres");
+        if (!it->is_array() || it->size() != 2 || !number((*it)[0], 0.05, 3.0, &request.cardWidth) ||
+            !number((*it)[1], 0.05, 3.0, &request.cardHeight))
+            return bad("'card' must be [width, height], metres, 0.05 .. 3 each");
+        return request;
+    }
+    if (auto e = onlyKeys(j, cmd, {"what", "inner", "square"})) return *e;
+    const auto inner = j.find("inner");
+    if (inner == j.end() || !inner->is_array() || inner->size() != 2 || !(*inner)[0].is_number_integer() ||
+        !(*inner)[1].is_number_integer())
+        return bad("'calibrate' 'camera' needs 'inner': [cols, rows]");
+    const int64_t cols = (*inner)[0].get<int64_t>(), rows = (*inner)[1].get<int64_t>();
+    if (cols < 3 || rows < 3 || cols > 200 || rows > 200) return bad("'inner' must be 3..200 each way");
+    request.innerCols = static_cast<int>(cols);
+    request.innerRows = static_cast<int>(rows);
+    const auto square = j.find("square");
+    if (square == j.end() || !number(*square, 1e-3, 1.0, &request.squareMetres))
+        return bad("'calibrate' 'camera' needs 'square': the board's square in metres, 0.001 .. 1");
+    return request;
+}
+
+}  // namespace
+
 ParseResult parseRequest(std::string_view line) {
     if (line.size() > kMaxLineBytes) return ProtocolError{errc::kLineTooLong, "line longer than 65536 bytes"};
     if (!nestingWithin(line, kMaxDepth)) return bad("JSON nested too deeply");
@@ -185,10 +226,13 @@ ParseResult parseRequest(std::string_view line) {
             if (request.mode != "planar" && request.mode != "surface") return bad("'mode' must be 'planar' or 'surface'");
             break;
         case Command::Calibrate: {
+            if (auto e = nonEmptyString(j, "what", &request.calibrate)) return *e;
+            if (request.calibrate == "projector" || request.calibrate == "camera" || request.calibrate == "abort")
+                return parseLiveCalibration(j, cmd, std::move(request));
             if (auto e = onlyKeys(j, cmd, {"what", "image", "inner", "fd"})) return *e;
             if (auto e = passedFd(j, &request.passedFd)) return *e;
-            if (auto e = nonEmptyString(j, "what", &request.calibrate)) return *e;
-            if (request.calibrate != "surface") return bad("'what' must be 'surface'");
+            if (request.calibrate != "surface")
+                return bad("'what' must be 'surface', 'projector', 'camera' or 'abort'");
             if (j.contains("image")) {
                 if (auto e = nonEmptyString(j, "image", &request.image)) return *e;
             } else if (request.passedFd) {

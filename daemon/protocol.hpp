@@ -40,12 +40,16 @@ struct Request {
     std::string dir;         // Snapshot; Record when recordStart
     bool recordStart = false;  // Record: start (true) or stop (false)
     std::string mode;          // Mode: "planar" or "surface"
-    // Calibrate: what ("surface"), the viewer camera's photograph (a path,
+    // Calibrate: what ("surface", "projector", "camera", "abort"), the viewer camera's photograph (a path,
     // or its name with "fd"; empty: the simulated rig renders it) and the
     // board's inner corners (0: the configured ones).
     std::string calibrate;
     std::string image;
     int innerCols = 0, innerRows = 0;
+    // Calibrate projector: the card's size, metres. Calibrate camera: the
+    // board's square, metres (with innerCols x innerRows).
+    double cardWidth = 0, cardHeight = 0;
+    double squareMetres = 0;
     // "fd": true - the file (Content) or directory (Snapshot, Record start)
     // comes as a descriptor passed with the request (SCM_RIGHTS), opened by
     // the client with its own rights; the path is then only its name.

@@ -120,6 +120,7 @@ std::optional<nlohmann::json> Daemon::surfaceCommand(const Request& request, Req
 
 std::optional<nlohmann::json> Daemon::calibrateSurface(const Request& request, RequestContext& context) {
     if (surface_.pattern) return errorReply(errc::kFailed, "a surface calibration is already running");
+    if (live_) return errorReply(errc::kFailed, "a " + live_->what + " calibration is running; try again after it");
     SurfaceCalibration c;
     if (request.passedFd) {
         const std::string problem = checkPassedFile(context.fd.get());

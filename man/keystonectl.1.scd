@@ -28,7 +28,7 @@ user to it to let them control the daemon.
 
 *--timeout* _SECONDS_
 	How long to wait for the reply; 0 waits for ever. Default: 10 (120 for
-	*calibrate*).
+	*calibrate surface*, for ever for *calibrate projector*).
 
 *--retry* _SECONDS_
 	How long a refused connection or a *busy* reply (nothing was done) is
@@ -86,6 +86,29 @@ user to it to let them control the daemon.
 	simulated rig renders one without *--image*), store the surface map and
 	switch to surface mode. A failure says why and keeps the previous map.
 	_--inner_ overrides the configured board.
+
+*calibrate projector* *--card* _W_x_H_
+	Calibrate the projector against the camera (the pair of
+	_calibration.yml_) with a plain white card of _W_ x _H_ metres (e.g.
+	0.42x0.297 for A3), the camera's intrinsics being known. The projector
+	shows white; hold the card in the light, in front of a darker
+	background, and keep it still: when the card has stayed put at a pose
+	unlike those taken, the projector flashes the coded crosses onto it
+	(about ten frames) and the pose is taken. Then move to a new pose.
+	keystonectl prints the daemon's guidance as it comes ("pose 3 taken
+	(41 crosses); next: move the card to a new pose (turn the card: left
+	edge nearer)"; "the card moved while the crosses were shown"). It wants
+	the card turned each way, near and far, and crosses in every quarter
+	of the picture; it finishes after 6 poses that cover these, or 12.
+	The daemon then solves (a bundle adjustment of the projector and the
+	card poses), reports the back-projection error of crosses held out of
+	the fit, writes _calibration.yml_ atomically and tracks with it. A
+	result worse than *calibration.max_error_px* is refused and the file
+	kept. Without *--timeout* keystonectl waits as long as it takes.
+
+*calibrate abort*
+	Stop a running live calibration; the calibration in use and its file
+	are kept.
 
 # EXIT STATUS
 

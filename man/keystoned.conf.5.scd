@@ -97,6 +97,10 @@ The simulated rig, with *source* = "sim".
 
 *scenario* = _NAME_
 	The motion of the simulated projector (*keystone-tool sim --list*).
+	*card* is the projector-camera calibration session: the rig still
+	before a dark wall, a white card of 0.45 x 0.32 m held at 12 poses in
+	the projection (for *keystonectl calibrate projector --card 0.45x0.32*,
+	with *calibration.settle_frames* = 0).
 
 *frames* = _N_
 	Frames to play, 0 for the scenario's own length.
@@ -177,6 +181,19 @@ The simulated rig, with *source* = "sim".
 *max_rms_px* = _PX_
 	The worst surface fit accepted, viewer camera pixels RMS at the
 	corners. Default: 1.0.
+
+# [calibration]
+
+The live calibrations (*keystonectl calibrate projector*).
+
+*settle_frames* = _N_
+	Camera frames to let pass after the projector changes its pattern
+	before a frame is taken as showing it: the camera's pipeline latency
+	and exposure, 0 to 30. Default: 2 (the simulated rig needs 0).
+
+*max_error_px* = _PX_
+	The worst result stored: the mean back-projection error of the crosses
+	held out of the fit, projector pixels. Default: 1.0.
 
 # EXAMPLE
 

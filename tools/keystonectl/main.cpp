@@ -47,6 +47,9 @@ void usage(FILE* out) {
                  "  calibrate surface [--image FILE] [--inner COLSxROWS]\n"
                  "                                project the board, fit the viewer camera's photograph of it\n"
                  "                                (the simulated rig renders one without --image), store the map\n"
+                 "  calibrate projector --card WxH  project crosses onto a card of W x H metres held at several\n"
+                 "                                poses; prints the guidance; solves and stores calibration.yml\n"
+                 "  calibrate abort               stop a live calibration, keeping the calibration in use\n"
                  "files and directories are opened with your rights and passed to the daemon;\n"
                  "a refused connection (daemon busy or restarting) is retried for --retry SECONDS (2)\n"
                  "exit status: 0 ok, 1 error reply or unopenable file, 2 usage, 3 cannot connect\n");
@@ -63,6 +66,7 @@ public:
         if (fd_ >= 0) ::close(fd_);
         fd_ = -1;
         buffer_.clear();
+        closed_ = false;
         sockaddr_un addr{};
         addr.sun_family = AF_UNIX;
         if (path.size() >= sizeof addr.sun_path) {
@@ -121,17 +125,25 @@ public:
             pollfd p{fd_, POLLIN, 0};
             const int r = ::poll(&p, 1, timeoutMs);
             if (r < 0 && errno == EINTR) continue;
+            if (r < 0) closed_ = true;
             if (r <= 0) return false;
             char buf[8192];
             const ssize_t n = ::recv(fd_, buf, sizeof buf, 0);
             if (n < 0 && errno == EINTR) continue;
-            if (n <= 0) return false;
+            if (n <= 0) {
+                closed_ = true;
+                return false;
+            }
             buffer_.append(buf, static_cast<size_t>(n));
         }
     }
 
+    // The last readLine ended on EOF or an error, not a timeout.
+    bool closed() const { return closed_; }
+
 private:
     int fd_ = -1;
+    bool closed_ = false;
     int connectErrno_ = 0;
     std::string buffer_;
 };
@@ -229,6 +241,13 @@ void printHuman(const std::string& cmd, const json& r) {
                          r.value("dir", "?").c_str());
     } else if (cmd == "mode") {
         std::printf("%s\n", r.value("mode", "?").c_str());
+    } else if (cmd == "calibrate" && r.contains("aborted")) {
+        std::printf("%s calibration aborted\n", r["aborted"].get<std::string>().c_str());
+    } else if (cmd == "calibrate" && r.contains("held_out_mean_px")) {
+        std::printf("projector calibrated from %d poses (%d crosses): held-out crosses back-project %.3f px mean, "
+                    "%.3f px max; fit %.3f camera px RMS; stored in %s\n",
+                    r.value("poses", 0), r.value("points", 0), r.value("held_out_mean_px", 0.0),
+                    r.value("held_out_max_px", 0.0), r.value("fit_rms_camera_px", 0.0), r.value("file", "?").c_str());
     } else if (cmd == "calibrate") {
         std::printf("surface map %s: fit %.3f camera px RMS (%.3f worst), %.3f projector px RMS\n",
                     r.value("map", "?").c_str(), r.value("rms_camera_px", 0.0), r.value("max_camera_px", 0.0),
@@ -263,7 +282,7 @@ int main(int argc, char** argv) {
     bool timeoutGiven = false;
     double retry = 2;
     long count = -1;
-    std::string image, inner;
+    std::string image, inner, card;
     std::vector<std::string> args;
     for (int i = 1; i < argc; ++i) {
         const std::string a = argv[i];
@@ -284,6 +303,7 @@ int main(int argc, char** argv) {
         else if (a == "--retry") retry = std::atof(value());
         else if (a == "--image") image = value();
         else if (a == "--inner") inner = value();
+        else if (a == "--card") card = value();
         else if (a == "--version") {
             std::printf("keystonectl %s\n", KEYSTONE_VERSION);
             return kOk;
@@ -303,10 +323,11 @@ int main(int argc, char** argv) {
         return kUsage;
     }
     const std::string& cmd = args[0];
-    if ((!image.empty() || !inner.empty()) && cmd != "calibrate") {
-        std::fprintf(stderr, "keystonectl: --image and --inner belong to calibrate surface\n");
+    if ((!image.empty() || !inner.empty() || !card.empty()) && cmd != "calibrate") {
+        std::fprintf(stderr, "keystonectl: --image, --inner and --card belong to calibrate\n");
         return kUsage;
     }
+    bool liveCalibration = false;
     json request = {{"cmd", cmd}};
     int passFd = -1;
     auto arity = [&](size_t n) {
@@ -338,10 +359,33 @@ int main(int argc, char** argv) {
             return kUsage;
         }
         request["mode"] = args[1];
+    } else if (cmd == "calibrate" && args.size() == 2 && (args[1] == "projector" || args[1] == "abort")) {
+        request["what"] = args[1];
+        if (!image.empty() || !inner.empty() || (args[1] == "abort" && !card.empty())) {
+            std::fprintf(stderr, "keystonectl: calibrate %s takes %s\n", args[1].c_str(),
+                         args[1] == "abort" ? "no options" : "--card WxH only");
+            return kUsage;
+        }
+        if (args[1] == "projector") {
+            double w = 0, h = 0;
+            char x = 0, extra = 0;
+            if (std::sscanf(card.c_str(), "%lf%c%lf%c", &w, &x, &h, &extra) != 3 || x != 'x' || !(w > 0) || !(h > 0)) {
+                std::fprintf(stderr, "keystonectl: calibrate projector needs --card WxH in metres, e.g. 0.42x0.297\n");
+                return kUsage;
+            }
+            request["card"] = {w, h};
+            // A person holds the card at pose after pose: minutes, not seconds.
+            liveCalibration = true;
+            if (!timeoutGiven) timeout = 0;
+        }
     } else if (cmd == "calibrate") {
         arity(2);
         if (args[1] != "surface") {
-            std::fprintf(stderr, "keystonectl: calibrate takes surface\n");
+            std::fprintf(stderr, "keystonectl: calibrate takes surface, projector or abort\n");
+            return kUsage;
+        }
+        if (!card.empty()) {
+            std::fprintf(stderr, "keystonectl: --card belongs to calibrate projector\n");
             return kUsage;
         }
         request["what"] = args[1];
@@ -407,10 +451,41 @@ int main(int argc, char** argv) {
             std::fprintf(stderr, "keystonectl: %s\n", error.c_str());
             return kNoConnection;
         }
+        // A live calibration's guidance comes as events: a second
+        // connection subscribes and prints them while the reply is awaited.
+        Connection events;
+        bool eventsOpen = false;
+        if (liveCalibration && !asJson) {
+            std::string ignored, ack;
+            eventsOpen = events.open(socket, &ignored) && events.sendLine("{\"cmd\":\"subscribe\"}\n") &&
+                         events.readLine(&ack, 2000);
+        }
         // A refusal may close the connection before the request is sent:
         // its line is still there to read.
         const bool sent = conn.sendLine(request.dump() + "\n", passFd);
-        if (!conn.readLine(&line, sent ? timeoutMs : 1000)) {
+        bool replied = false;
+        if (eventsOpen && sent) {
+            const double end = timeoutMs < 0 ? 0 : nowSeconds() + timeoutMs / 1000.0;
+            while (!replied && (timeoutMs < 0 || nowSeconds() < end)) {
+                if (conn.readLine(&line, 100)) {
+                    replied = true;
+                    break;
+                }
+                if (conn.closed()) break;
+                std::string ev;
+                while (eventsOpen && events.readLine(&ev, 0)) {
+                    const json e = json::parse(ev, nullptr, false);
+                    if (e.is_object() && e.value("event", "") == "calibration" && e.contains("message")) {
+                        std::printf("%s\n", e["message"].get<std::string>().c_str());
+                        std::fflush(stdout);
+                    }
+                }
+                if (events.closed()) eventsOpen = false;
+            }
+        } else {
+            replied = conn.readLine(&line, sent ? timeoutMs : 1000);
+        }
+        if (!replied) {
             std::fprintf(stderr, "keystonectl: no reply from %s\n", socket.c_str());
             return kNoConnection;
         }

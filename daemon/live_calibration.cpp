@@ -1,0 +1,215 @@
+// `calibrate projector` and `calibrate abort` (daemon/live_calibration.hpp).
+#include "daemon/live_calibration.hpp"
+
+#include <cmath>
+#include <cstdio>
+
+#include "daemon/daemon.hpp"
+#include "daemon/dir_files.hpp"
+#include "daemon/trace.hpp"
+#include "drivers/calibration_store.hpp"
+
+namespace keystone::daemon {
+
+namespace {
+
+void logLine(const std::string& line) { std::fprintf(stderr, "keystoned: %s\n", line.c_str()); }
+
+nlohmann::json event(const std::string& what, const std::string& stage) {
+    return {{"event", "calibration"}, {"what", what}, {"stage", stage}};
+}
+
+nlohmann::json matrixJson(const Eigen::MatrixXd& m) {
+    nlohmann::json a = nlohmann::json::array();
+    for (int r = 0; r < m.rows(); ++r)
+        for (int c = 0; c < m.cols(); ++c) a.push_back(m(r, c));
+    return a;
+}
+
+}  // namespace
+
+vision::CrossGrid crossGridFor(int width, int height) {
+    vision::CrossGrid g;
+    const double s = width / 854.0;
+    g.width = width;
+    g.height = height;
+    g.marginPx = 30 * s;
+    g.armPx = std::max(4, static_cast<int>(std::lround(9 * s)));
+    g.thicknessPx = std::max(2, static_cast<int>(std::lround(4 * s)));
+    return g;
+}
+
+nlohmann::json procamSolutionJson(const vision::ProCamSolution& s) {
+    return {
+        {"poses", s.views},
+        {"points", s.points},
+        {"outliers", s.outliers},
+        {"held_out", s.heldOut},
+        {"held_out_mean_px", s.heldOutMeanPx},
+        {"held_out_rms_px", s.heldOutRmsPx},
+        {"held_out_max_px", s.heldOutMaxPx},
+        {"fit_rms_camera_px", s.fitRmsCameraPx},
+        {"view_rms_camera_px", s.viewRmsCameraPx},
+        {"projector_matrix", matrixJson(s.pair.projector.K)},
+        {"R", matrixJson(s.pair.R)},
+        {"t", matrixJson(s.pair.t)},
+        {"G", matrixJson(s.G)},
+    };
+}
+
+std::optional<nlohmann::json> Daemon::calibrateLive(const Request& request, RequestContext& context) {
+    if (request.calibrate == "abort") {
+        if (!live_) return errorReply(errc::kFailed, "no live calibration is running");
+        if (live_->solving)
+            return errorReply(errc::kFailed, "the " + live_->what + " calibration is being solved; it ends shortly");
+        const std::string what = live_->what;
+        const uint64_t waiting = live_->client;
+        live_.reset();
+        logLine("calibrate " + what + ": aborted");
+        server_->broadcast(event(what, "aborted"));
+        server_->reply(waiting, errorReply(errc::kFailed, "calibrate " + what + ": aborted; the calibration in use is kept"));
+        return okReply({{"aborted", what}});
+    }
+    if (live_) return errorReply(errc::kFailed, "a " + live_->what + " calibration is already running");
+    if (surface_.pattern) return errorReply(errc::kFailed, "a surface calibration is running; try again after it");
+    if (!pair_)
+        return errorReply(errc::kFailed, "calibrate projector needs the camera's intrinsics, and there is no "
+                                         "calibration: make one with keystone-tool calibrate-camera first");
+    if (!source_) return errorReply(errc::kFailed, "no camera: " + sourceProblem_);
+    auto live = std::make_unique<LiveCalibration>();
+    live->what = request.calibrate;
+    live->client = context.client;
+    vision::ProCamSessionOptions o;
+    o.settleFrames = config_.calibrationSettleFrames;
+    const vision::CrossGrid grid = crossGridFor(pair_->projector.width, pair_->projector.height);
+    live->procam = std::make_unique<vision::ProCamSession>(pair_->camera, grid,
+                                                           Eigen::Vector2d(request.cardWidth, request.cardHeight), o);
+    live_ = std::move(live);
+    nlohmann::json e = event("projector", "started");
+    e["card"] = {request.cardWidth, request.cardHeight};
+    e["crosses"] = grid.count();
+    e["message"] = live_->procam->guidance();
+    e["missing"] = live_->procam->missing();
+    server_->broadcast(e);
+    logLine("calibrate projector: started, card " + std::to_string(request.cardWidth) + " x " +
+            std::to_string(request.cardHeight) + " m");
+    return std::nullopt;
+}
+
+void Daemon::liveFrame(const drivers::Frame& frame) {
+    if (!live_ || live_->solving || !live_->procam) return;
+    const auto& cam = live_->procam->camera();
+    if (frame.image.cols != cam.width || frame.image.rows != cam.height || frame.image.type() != CV_8UC3) return;
+    ++live_->frames;
+    const vision::ProCamStep step = live_->procam->onFrame(frame.image);
+    if (step.event == vision::ProCamEvent::None) return;
+    static const char* const kStages[] = {"none", "guidance", "capturing", "pose_taken", "pose_dropped", "complete"};
+    nlohmann::json e = event("projector", kStages[static_cast<int>(step.event)]);
+    e["message"] = step.message;
+    e["poses"] = live_->procam->poses();
+    e["missing"] = live_->procam->missing();
+    server_->broadcast(e);
+    if (step.event == vision::ProCamEvent::Complete) solveLive();
+}
+
+bool Daemon::liveOutput(ProjectorFrame& out) {
+    if (!live_ || live_->solving || !live_->procam) return false;
+    const cv::Mat& image = live_->procam->pattern();
+    if (image.data != shownContent_.data) {
+        shownContent_ = image;
+        ++contentVersion_;
+    }
+    out.content = image;
+    out.contentVersion = contentVersion_;
+    out.prewarp = Eigen::Matrix3d::Identity();
+    out.projectorSize = image.size();
+    out.greenFramePx = 0;
+    out.map.reset();
+    return true;
+}
+
+void Daemon::liveStatus(nlohmann::json& j) const {
+    if (!live_) return;
+    j["calibrating"] = live_->what;
+    nlohmann::json p = {{"what", live_->what}, {"solving", live_->solving}, {"frames", live_->frames}};
+    if (live_->procam) {
+        p["poses"] = live_->procam->poses();
+        p["guidance"] = live_->procam->guidance();
+        p["missing"] = live_->procam->missing();
+    }
+    j["calibration_progress"] = p;
+}
+
+void Daemon::solveLive() {
+    live_->solving = true;
+    server_->broadcast(event(live_->what, "solving"));
+    const vision::CameraModel camera = live_->procam->camera();
+    const vision::CrossGrid grid = live_->procam->grid();
+    const Eigen::Vector2d card = live_->procam->cardSize();
+    const std::vector<vision::ProCamView> views = live_->procam->views();
+    const double maxError = config_.calibrationMaxErrorPx;
+    const std::string path = statePath(config_, config_.calibration);
+    const uint64_t client = live_->client;
+    auto job = [this, camera, grid, card, views, maxError, path, client]() -> Worker::Completion {
+        std::string error;
+        std::optional<vision::ProCamSolution> solution;
+        try {
+            std::string why;
+            solution = vision::solveProCam(camera, grid, card, views, {}, &why);
+            if (!solution) {
+                error = why;
+            } else if (!(solution->heldOutMeanPx <= maxError)) {
+                char line[160];
+                std::snprintf(line, sizeof line,
+                              "held-out crosses back-project %.3f px off on average, above calibration.max_error_px "
+                              "%.3f",
+                              solution->heldOutMeanPx, maxError);
+                error = line;
+            } else {
+                drivers::saveCalibrationFile(path, solution->pair);
+            }
+        } catch (const std::exception& e) {
+            error = e.what();
+        }
+        return [this, solution, error, path, client] {
+            const std::string what = live_ ? live_->what : std::string("projector");
+            live_.reset();
+            if (!error.empty()) {
+                nlohmann::json e = event(what, "failed");
+                e["reason"] = error;
+                server_->broadcast(e);
+                logLine("calibrate " + what + ": " + error + "; the calibration in use is kept");
+                server_->reply(client, errorReply(errc::kFailed,
+                                                  "calibrate " + what + ": " + error + "; the calibration in use is kept"));
+                return;
+            }
+            pair_ = solution->pair;
+            calibrationProblem_.clear();
+            calibrationUnreadable_ = false;
+            startTracker();
+            prewarp_.reset();
+            plane_.reset();
+            nlohmann::json figures = procamSolutionJson(*solution);
+            figures["file"] = path;
+            char line[200];
+            std::snprintf(line, sizeof line,
+                          "calibrate projector: %d poses, %d crosses; held-out back-projection %.3f px mean, %.3f px "
+                          "max; stored in ",
+                          solution->views, solution->points, solution->heldOutMeanPx, solution->heldOutMaxPx);
+            logLine(line + path);
+            nlohmann::json e = event(what, "stored");
+            e.update(figures);
+            server_->broadcast(e);
+            setState(paused_ ? State::Paused : surfaceActive() ? State::Surface : State::Searching);
+            publishStatus();
+            server_->reply(client, okReply(std::move(figures)));
+        };
+    };
+    if (!worker_->post(std::move(job), /*reserved=*/true)) {
+        live_.reset();
+        server_->reply(client, errorReply(errc::kBusy, "calibrate projector: the daemon's worker is full; the "
+                                                       "calibration in use is kept"));
+    }
+}
+
+}  // namespace keystone::daemon

@@ -1,0 +1,38 @@
+// The live calibrations run through the socket (`calibrate projector`, and
+// `calibrate abort`): the daemon projects what the calibration asks for,
+// feeds it the camera's frames, tells subscribers how far it got and what
+// is missing, and on success solves on the worker, writes calibration.yml
+// atomically and tracks with the new pair. An abort or a failure leaves
+// the file and the pair in use as they were.
+//
+// This header holds the loop-side state and the pure helpers;
+// daemon/live_calibration.cpp ties them to the daemon.
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <opencv2/core.hpp>
+#include <string>
+
+#include "vision/procam_session.hpp"
+
+namespace keystone::daemon {
+
+struct LiveCalibration {
+    std::string what;     // "projector"
+    uint64_t client = 0;  // the connection waiting for the result
+    std::unique_ptr<vision::ProCamSession> procam;
+    bool solving = false;  // the poses are in; the worker solves
+    uint64_t frames = 0;   // camera frames fed so far
+};
+
+// The crosses for a projector of `width` x `height`: the 854x480 grid's
+// sizes scaled with the width, so that a cross covers as many camera pixels
+// on any projector.
+vision::CrossGrid crossGridFor(int width, int height);
+
+// What `calibrate projector` replies and reports when stored.
+nlohmann::json procamSolutionJson(const vision::ProCamSolution& s);
+
+}  // namespace keystone::daemon

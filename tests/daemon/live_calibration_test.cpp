@@ -1,0 +1,174 @@
+// `calibrate projector` through the daemon's socket on the simulated card
+// session (sim scenario "card"): the daemon starts with a wrong pair, a
+// person (the simulator) holds the card at pose after pose, the daemon
+// guides on subscribe, solves, stores calibration.yml and tracks with it;
+// the stored pair against the rig's truth. An abort keeps the file as it
+// was; bad requests are refused.
+#include <gtest/gtest.h>
+#include <sys/wait.h>
+
+#include <Eigen/Geometry>
+#include <cstdio>
+#include <fstream>
+#include <random>
+#include <sstream>
+
+#include "daemon_test_util.hpp"
+#include "drivers/calibration_store.hpp"
+#include "sim/rig.hpp"
+
+namespace keystone::daemon {
+namespace {
+
+using nlohmann::json;
+using testing::Client;
+using testing::DaemonProcess;
+using testing::TempDir;
+using testing::deadline;
+using testing::monotonicSeconds;
+using testing::patience;
+
+std::string writeConfig(const std::string& dir) {
+    const std::string path = dir + "/keystoned.conf";
+    std::ofstream(path) << "[camera]\nsource = \"sim\"\nwidth = 320\nheight = 240\nframe_rate = 30\n"
+                           "[sim]\nscenario = \"card\"\npace = \"lockstep\"\n"
+                           "[display]\nkind = \"sim-projector\"\nrenderer = \"cpu\"\n"
+                           "[content]\npattern = \"checkerboard\"\nwidth = 640\nheight = 360\n"
+                           "[calibration]\nsettle_frames = 0\n";
+    return path;
+}
+
+std::string readAll(const std::string& path) {
+    std::ifstream in(path);
+    std::stringstream s;
+    s << in.rdbuf();
+    return s.str();
+}
+
+int runCtl(const std::string& socket, const std::string& args, std::string* out) {
+    const std::string command = KEYSTONE_BINARY_DIR "/bin/keystonectl --socket '" + socket + "' " + args + " 2>&1";
+    FILE* p = ::popen(command.c_str(), "r");
+    if (!p) return -1;
+    char buf[512];
+    size_t n;
+    while ((n = std::fread(buf, 1, sizeof buf, p)) > 0) out->append(buf, n);
+    const int status = ::pclose(p);
+    return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+}
+
+// Mean back-projection error of random projector pixels at 0.8 .. 3 m
+// through `pair`'s G against where the true rig casts them.
+double backProjectionMeanPx(const vision::ProCamPair& truth, const vision::ProCamPair& pair) {
+    std::mt19937_64 rng(9);
+    std::uniform_real_distribution<double> ux(0, truth.projector.width - 1), uy(0, truth.projector.height - 1),
+        depth(0.8, 3.0);
+    const Eigen::Matrix<double, 3, 4> G = pair.G();
+    double sum = 0;
+    const int n = 1000;
+    for (int i = 0; i < n; ++i) {
+        const Eigen::Vector2d xp(ux(rng), uy(rng));
+        const Eigen::Vector3d X = truth.R.transpose() * (depth(rng) * (truth.projector.K.inverse() * xp.homogeneous()) - truth.t);
+        const Eigen::Vector3d q = G * X.homogeneous();
+        sum += (q.head<2>() / q.z() - xp).norm();
+    }
+    return sum / n;
+}
+
+TEST(DaemonLiveCalibration, CalibratesTheProjectorFromACardAndKeepsTheFileOnAbort) {
+    TempDir dir;
+    const std::string state = dir.path() + "/state";
+    std::filesystem::create_directories(state);
+    const vision::ProCamPair truth = sim::defaultPair(320, 240);
+    // A pair that is off (a knocked projector): 1 degree, 5 mm.
+    vision::ProCamPair wrong = truth;
+    wrong.R = Eigen::AngleAxisd(M_PI / 180, Eigen::Vector3d::UnitY()).toRotationMatrix() * truth.R;
+    wrong.t += Eigen::Vector3d(0.005, 0, 0);
+    const std::string file = state + "/calibration.yml";
+    drivers::saveCalibrationFile(file, wrong);
+    const std::string before = readAll(file);
+
+    DaemonProcess d(dir.path(), writeConfig(dir.path()));
+    ASSERT_TRUE(d.waitReady(30)) << d.log();
+    Client c(d.socket());
+
+    // Refused: no card, a silly card, an abort with nothing running, and
+    // keystonectl's usage errors.
+    EXPECT_EQ(c.request({{"cmd", "calibrate"}, {"what", "projector"}})["error"]["code"], "bad_request");
+    EXPECT_EQ(c.request({{"cmd", "calibrate"}, {"what", "projector"}, {"card", {0.4, -1}}})["error"]["code"],
+              "bad_request");
+    EXPECT_EQ(c.request({{"cmd", "calibrate"}, {"what", "abort"}, {"card", {0.4, 0.3}}})["error"]["code"],
+              "bad_request");
+    EXPECT_EQ(c.request({{"cmd", "calibrate"}, {"what", "abort"}})["error"]["code"], "failed");
+    std::string out;
+    EXPECT_EQ(runCtl(d.socket(), "calibrate projector", &out), 2) << out;
+    EXPECT_EQ(runCtl(d.socket(), "calibrate projector --card 0.4", &out), 2) << out;
+
+    // Started, then aborted from another connection: the waiting one is
+    // told, the file is as it was.
+    Client waiting(d.socket());
+    ASSERT_TRUE(waiting.sendRaw(R"({"cmd":"calibrate","what":"projector","card":[0.45,0.32]})"
+                                "\n"));
+    json s;
+    const double started = deadline(10);
+    do s = c.request({{"cmd", "status"}});
+    while (s.value("calibrating", "") != "projector" && monotonicSeconds() < started);
+    ASSERT_EQ(s.value("calibrating", ""), "projector") << s.dump();
+    EXPECT_TRUE(s["calibration_progress"].contains("missing")) << s.dump();
+    EXPECT_EQ(c.request({{"cmd", "calibrate"}, {"what", "projector"}, {"card", {0.45, 0.32}}})["error"]["code"],
+              "failed");  // one at a time
+    out.clear();
+    EXPECT_EQ(runCtl(d.socket(), "calibrate abort", &out), 0) << out;
+    std::string line;
+    ASSERT_TRUE(waiting.readLine(&line, 10 * patience()));
+    const json aborted = json::parse(line);
+    EXPECT_EQ(aborted["ok"], false) << line;
+    EXPECT_NE(aborted["error"].value("message", "").find("aborted"), std::string::npos) << line;
+    EXPECT_EQ(readAll(file), before);
+    EXPECT_FALSE(c.request({{"cmd", "status"}}).contains("calibrating"));
+
+    // The whole session, guided on subscribe.
+    Client events(d.socket());
+    ASSERT_EQ(events.request({{"cmd", "subscribe"}})["ok"], true);
+    const json r = c.request({{"cmd", "calibrate"}, {"what", "projector"}, {"card", {0.45, 0.32}}}, 240 * patience());
+    ASSERT_EQ(r["ok"], true) << r.dump() << d.log();
+    std::vector<std::string> stages;
+    int withMissing = 0;
+    const double end = deadline(5);
+    while (monotonicSeconds() < end && (stages.empty() || stages.back() != "stored") && events.readLine(&line, 1)) {
+        const json e = json::parse(line, nullptr, false);
+        if (e.value("event", "") != "calibration") continue;
+        stages.push_back(e.value("stage", ""));
+        if (e.contains("missing") && !e["missing"].empty()) ++withMissing;
+    }
+    EXPECT_EQ(stages.front(), "started");
+    EXPECT_NE(std::find(stages.begin(), stages.end(), "pose_taken"), stages.end());
+    EXPECT_NE(std::find(stages.begin(), stages.end(), "solving"), stages.end());
+    EXPECT_EQ(stages.back(), "stored");
+    EXPECT_GT(withMissing, 0);  // it said what was missing
+
+    EXPECT_LE(r.value("poses", 99), 12) << r.dump();
+    EXPECT_GE(r.value("poses", 0), 6) << r.dump();
+    EXPECT_LT(r.value("held_out_mean_px", 9.0), 0.3) << r.dump();
+    EXPECT_EQ(r.value("file", ""), file);
+
+    // The stored pair against the truth.
+    const vision::ProCamPair stored = drivers::loadCalibrationFile(file);
+    const double mean = backProjectionMeanPx(truth, stored);
+    const double angle = Eigen::AngleAxisd(stored.R * truth.R.transpose()).angle() * 180 / M_PI;
+    const double dt = (stored.t - truth.t).norm();
+    std::printf("daemon calibration: %d poses, held-out %.3f px; against the truth: back-projection 0.8-3 m mean "
+                "%.3f px, R %.4f deg, t %.2f mm\n",
+                r.value("poses", 0), r.value("held_out_mean_px", 0.0), mean, angle, dt * 1e3);
+    EXPECT_LE(mean, 0.3);
+    EXPECT_LE(angle, 0.1);
+    EXPECT_LE(dt, 0.002);
+    EXPECT_EQ(stored.camera.K, truth.camera.K);  // the camera is not touched
+
+    s = c.request({{"cmd", "status"}});
+    EXPECT_EQ(s["calibrated"], true);
+    EXPECT_FALSE(s.contains("calibrating")) << s.dump();
+    EXPECT_EQ(d.terminate(10 * patience()), 0) << d.log();
+}
+
+}  // namespace
+}  // namespace keystone::daemon
