@@ -91,8 +91,10 @@ std::optional<nlohmann::json> Daemon::calibrateLive(const Request& request, Requ
     e["message"] = live_->procam->guidance();
     e["missing"] = live_->procam->missing();
     server_->broadcast(e);
-    logLine("calibrate projector: started, card " + std::to_string(request.cardWidth) + " x " +
-            std::to_string(request.cardHeight) + " m");
+    char line[96];
+    std::snprintf(line, sizeof line, "calibrate projector: started, card %g x %g m", request.cardWidth,
+                  request.cardHeight);
+    logLine(line);
     return std::nullopt;
 }
 

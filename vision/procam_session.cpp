@@ -179,6 +179,7 @@ ProCamStep ProCamSession::verify(const cv::Mat& frame) {
     } else {
         message += "; next: move the card to a new pose";
         if (!want.empty()) message += " (" + want.front() + ")";
+        else message += " (" + std::to_string(options_.minPoses - poses()) + " more)";
     }
     guidance_ = message;
     return {complete_ ? ProCamEvent::Complete : ProCamEvent::PoseTaken, message};
