@@ -201,9 +201,27 @@ void Daemon::openSource() {
 
 std::optional<vision::ProCamPair> Daemon::readCalibration(const std::string& path) {
     calibrationUnreadable_ = false;
+    cameraOnly_.reset();
     if (!present(path)) return std::nullopt;
     try {
         return drivers::loadCalibrationFile(path);
+    } catch (const vision::CalibrationError& e) {
+        // The camera's keys and none of the projector's: a board half-way
+        // through calibrating, not a corrupt file.
+        try {
+            bool projectorKeys = true;
+            const vision::CameraModel camera =
+                vision::parseCameraCalibration(drivers::readStateFile(path), path, &projectorKeys);
+            if (!projectorKeys) {
+                cameraOnly_ = camera;
+                calibrationProblem_ =
+                    path + ": the camera's keys only; run keystonectl calibrate projector --card WxH";
+                return std::nullopt;
+            }
+        } catch (const std::exception&) {
+        }
+        calibrationProblem_ = e.what();
+        setAside(path, std::string("bad calibration: ") + e.what());
     } catch (const drivers::UnreadableFile& e) {
         // Kept where it is: an SD card that fails a read today may read
         // tomorrow, and a calibration is hours of work.
@@ -221,7 +239,11 @@ std::optional<vision::ProCamPair> Daemon::readCalibration(const std::string& pat
 void Daemon::setupCalibration() {
     const std::string path = statePath(config_, config_.calibration);
     const std::optional<vision::ProCamPair> fromFile = readCalibration(path);
-    if (sim_) {
+    if (sim_ && cameraOnly_ && cameraOnly_->width == sim_->calibration().camera.width &&
+        cameraOnly_->height == sim_->calibration().camera.height) {
+        // As on a new board: the camera known, the projector not yet.
+        logLine(calibrationProblem_);
+    } else if (sim_) {
         const vision::ProCamPair& rig = sim_->calibration();
         if (fromFile && fromFile->camera.width == rig.camera.width && fromFile->camera.height == rig.camera.height &&
             fromFile->projector.width == rig.projector.width && fromFile->projector.height == rig.projector.height) {

@@ -135,6 +135,9 @@ private:
     drivers::SimSource* sim_ = nullptr;  // source_, when it is the simulated rig
     std::unique_ptr<Display> display_;
     std::optional<vision::ProCamPair> pair_;
+    // The calibration file's camera, when it has no projector keys yet (a
+    // new board: calibrate-camera done, calibrate projector not).
+    std::optional<vision::CameraModel> cameraOnly_;
     std::unique_ptr<vision::PlanarTracker> tracker_;
     std::shared_ptr<Content> content_;
     std::string contentName_;  // the client's name for passed content

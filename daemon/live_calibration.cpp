@@ -72,17 +72,24 @@ std::optional<nlohmann::json> Daemon::calibrateLive(const Request& request, Requ
     }
     if (live_) return errorReply(errc::kFailed, "a " + live_->what + " calibration is already running");
     if (surface_.pattern) return errorReply(errc::kFailed, "a surface calibration is running; try again after it");
-    if (!pair_)
+    if (!pair_ && !cameraOnly_)
         return errorReply(errc::kFailed, "calibrate projector needs the camera's intrinsics, and there is no "
                                          "calibration: make one with keystone-tool calibrate-camera first");
     if (!source_) return errorReply(errc::kFailed, "no camera: " + sourceProblem_);
+    // The crosses fill the projector image the pair is for; a new board's
+    // is the display's.
+    const cv::Size projector = pair_ ? cv::Size(pair_->projector.width, pair_->projector.height)
+                                     : display_->snapshot().size();
+    if (projector.empty())
+        return errorReply(errc::kFailed, "the projector's size is not known yet (nothing shown); try again");
+    const vision::CameraModel& camera = pair_ ? pair_->camera : *cameraOnly_;
     auto live = std::make_unique<LiveCalibration>();
     live->what = request.calibrate;
     live->client = context.client;
     vision::ProCamSessionOptions o;
     o.settleFrames = config_.calibrationSettleFrames;
-    const vision::CrossGrid grid = crossGridFor(pair_->projector.width, pair_->projector.height);
-    live->procam = std::make_unique<vision::ProCamSession>(pair_->camera, grid,
+    const vision::CrossGrid grid = crossGridFor(projector.width, projector.height);
+    live->procam = std::make_unique<vision::ProCamSession>(camera, grid,
                                                            Eigen::Vector2d(request.cardWidth, request.cardHeight), o);
     live_ = std::move(live);
     nlohmann::json e = event("projector", "started");
@@ -186,6 +193,7 @@ void Daemon::solveLive() {
                 return;
             }
             pair_ = solution->pair;
+            cameraOnly_.reset();
             calibrationProblem_.clear();
             calibrationUnreadable_ = false;
             startTracker();

@@ -96,7 +96,10 @@ private:
 
 }  // namespace
 
-ProCamPair parseCalibration(const std::string& text, const std::string& source) {
+namespace {
+
+// The text opened as FileStorage YAML, or a CalibrationError.
+cv::FileStorage openYaml(const std::string& text, const std::string& source) {
     // FileStorage reads from memory with MEMORY. It picks the format from the
     // text's first bytes, not from the flags, and recognises YAML only by its
     // "%YAML" directive, which hand-written or script-written files often
@@ -114,15 +117,37 @@ ProCamPair parseCalibration(const std::string& text, const std::string& source) 
         throw CalibrationError(source, "", "not a FileStorage YAML file (" + describe(e, directive ? 0 : 1) + ")");
     }
     if (!fs.root().isMap()) throw CalibrationError(source, "", "not a FileStorage YAML file (no top-level map)");
+    return fs;
+}
 
+CameraModel readCamera(const Reader& in) {
+    CameraModel camera;
+    camera.width = in.imageSize("camera_width");
+    camera.height = in.imageSize("camera_height");
+    camera.K = in.intrinsics("camera_matrix");
+    const cv::Mat dist = in.matrix("camera_distortion", 1, 5, true);
+    camera.distortion = {dist.at<double>(0), dist.at<double>(1), dist.at<double>(2), dist.at<double>(3),
+                         dist.at<double>(4)};
+    return camera;
+}
+
+}  // namespace
+
+CameraModel parseCameraCalibration(const std::string& text, const std::string& source, bool* projectorKeys) {
+    const cv::FileStorage fs = openYaml(text, source);
+    if (projectorKeys) {
+        *projectorKeys = false;
+        for (const char* key : {"projector_width", "projector_height", "projector_matrix", "R", "t"})
+            *projectorKeys = *projectorKeys || !fs[key].empty();
+    }
+    return readCamera(Reader(fs, source));
+}
+
+ProCamPair parseCalibration(const std::string& text, const std::string& source) {
+    const cv::FileStorage fs = openYaml(text, source);
     const Reader in(fs, source);
     ProCamPair pair;
-    pair.camera.width = in.imageSize("camera_width");
-    pair.camera.height = in.imageSize("camera_height");
-    pair.camera.K = in.intrinsics("camera_matrix");
-    const cv::Mat dist = in.matrix("camera_distortion", 1, 5, true);
-    pair.camera.distortion = {dist.at<double>(0), dist.at<double>(1), dist.at<double>(2), dist.at<double>(3),
-                              dist.at<double>(4)};
+    pair.camera = readCamera(in);
     pair.projector.width = in.imageSize("projector_width");
     pair.projector.height = in.imageSize("projector_height");
     pair.projector.K = in.intrinsics("projector_matrix");

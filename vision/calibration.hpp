@@ -31,6 +31,13 @@ private:
 // 5x1 and t 3x1 or 1x3 (OpenCV's tools write either).
 ProCamPair parseCalibration(const std::string& text, const std::string& source);
 
+// The camera keys alone, checked as parseCalibration checks them: a file
+// that `keystone-tool calibrate-camera` wrote before the projector was
+// calibrated. `*projectorKeys` (when given) says whether any of the
+// projector's keys is there.
+CameraModel parseCameraCalibration(const std::string& text, const std::string& source,
+                                   bool* projectorKeys = nullptr);
+
 // Serialises to FileStorage YAML with exactly the keys of CONVENTIONS.md.
 std::string serializeCalibration(const ProCamPair& pair);
 

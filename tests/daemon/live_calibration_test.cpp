@@ -1,5 +1,6 @@
 // `calibrate projector` through the daemon's socket on the simulated card
-// session (sim scenario "card"): the daemon starts with a wrong pair, a
+// session (sim scenario "card"): the daemon starts as a new board does,
+// with the camera's keys only in calibration.yml, a
 // person (the simulator) holds the card at pose after pose, the daemon
 // guides on subscribe, solves, stores calibration.yml and tracks with it;
 // the stored pair against the rig's truth. An abort keeps the file as it
@@ -15,6 +16,7 @@
 
 #include "daemon_test_util.hpp"
 #include "drivers/calibration_store.hpp"
+#include <opencv2/core/eigen.hpp>
 #include "sim/rig.hpp"
 
 namespace keystone::daemon {
@@ -79,17 +81,27 @@ TEST(DaemonLiveCalibration, CalibratesTheProjectorFromACardAndKeepsTheFileOnAbor
     const std::string state = dir.path() + "/state";
     std::filesystem::create_directories(state);
     const vision::ProCamPair truth = sim::defaultPair(320, 240);
-    // A pair that is off (a knocked projector): 1 degree, 5 mm.
-    vision::ProCamPair wrong = truth;
-    wrong.R = Eigen::AngleAxisd(M_PI / 180, Eigen::Vector3d::UnitY()).toRotationMatrix() * truth.R;
-    wrong.t += Eigen::Vector3d(0.005, 0, 0);
+    // A new board: calibrate-camera has written the camera's keys, the
+    // projector has none yet.
     const std::string file = state + "/calibration.yml";
-    drivers::saveCalibrationFile(file, wrong);
+    {
+        cv::FileStorage fs(file, cv::FileStorage::WRITE | cv::FileStorage::FORMAT_YAML);
+        cv::Mat K, dist;
+        cv::eigen2cv(truth.camera.K, K);
+        const auto& k = truth.camera.distortion;
+        dist = (cv::Mat_<double>(1, 5) << k.k1, k.k2, k.p1, k.p2, k.k3);
+        fs << "camera_width" << truth.camera.width << "camera_height" << truth.camera.height << "camera_matrix" << K
+           << "camera_distortion" << dist;
+    }
     const std::string before = readAll(file);
 
     DaemonProcess d(dir.path(), writeConfig(dir.path()));
     ASSERT_TRUE(d.waitReady(30)) << d.log();
     Client c(d.socket());
+    json s = c.request({{"cmd", "status"}});
+    EXPECT_EQ(s["calibrated"], false) << s.dump();
+    EXPECT_NE(s.value("calibration_error", "").find("camera's keys only"), std::string::npos) << s.dump();
+    EXPECT_EQ(readAll(file), before);  // kept, not set aside as corrupt
 
     // Refused: no card, a silly card, an abort with nothing running, and
     // keystonectl's usage errors.
@@ -108,7 +120,6 @@ TEST(DaemonLiveCalibration, CalibratesTheProjectorFromACardAndKeepsTheFileOnAbor
     Client waiting(d.socket());
     ASSERT_TRUE(waiting.sendRaw(R"({"cmd":"calibrate","what":"projector","card":[0.45,0.32]})"
                                 "\n"));
-    json s;
     const double started = deadline(10);
     do s = c.request({{"cmd", "status"}});
     while (s.value("calibrating", "") != "projector" && monotonicSeconds() < started);
@@ -162,7 +173,7 @@ TEST(DaemonLiveCalibration, CalibratesTheProjectorFromACardAndKeepsTheFileOnAbor
     EXPECT_LE(mean, 0.3);
     EXPECT_LE(angle, 0.1);
     EXPECT_LE(dt, 0.002);
-    EXPECT_EQ(stored.camera.K, truth.camera.K);  // the camera is not touched
+    EXPECT_TRUE(stored.camera.K.isApprox(truth.camera.K, 1e-12));  // the camera is not touched
 
     s = c.request({{"cmd", "status"}});
     EXPECT_EQ(s["calibrated"], true);

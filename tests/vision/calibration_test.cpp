@@ -256,3 +256,37 @@ TEST(Calibration, ErrorMessageFormat) {
 
 }  // namespace
 }  // namespace keystone::vision
+
+namespace keystone::vision {
+namespace {
+
+// A file with the camera's keys only (calibrate-camera on a new board) is
+// read as a camera; a bad camera key is still named; projector keys are
+// noticed.
+TEST(Calibration, CameraKeysAloneAreACamera) {
+    const ProCamPair pair = testing::makePair();
+    const std::string full = serializeCalibration(pair);
+    const std::string cameraOnly = full.substr(0, full.find("projector_width"));
+    ASSERT_EQ(cameraOnly.find("projector"), std::string::npos);
+    bool projectorKeys = true;
+    const CameraModel camera = parseCameraCalibration(cameraOnly, "cal.yml", &projectorKeys);
+    EXPECT_FALSE(projectorKeys);
+    EXPECT_EQ(camera.K, pair.camera.K);
+    EXPECT_EQ(camera.width, pair.camera.width);
+    EXPECT_EQ(camera.distortion.k2, pair.camera.distortion.k2);
+    EXPECT_THROW(parseCalibration(cameraOnly, "cal.yml"), CalibrationError);
+    parseCameraCalibration(full, "cal.yml", &projectorKeys);
+    EXPECT_TRUE(projectorKeys);
+    try {
+        std::string bad = cameraOnly;
+        const size_t at = bad.find("camera_width: ");
+        bad.replace(at, bad.find('\n', at) - at, "camera_width: -5");
+        parseCameraCalibration(bad, "cal.yml");
+        ADD_FAILURE() << "a negative width was accepted";
+    } catch (const CalibrationError& e) {
+        EXPECT_EQ(e.key(), "camera_width");
+    }
+}
+
+}  // namespace
+}  // namespace keystone::vision
