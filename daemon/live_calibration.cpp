@@ -8,6 +8,9 @@
 #include "daemon/dir_files.hpp"
 #include "daemon/trace.hpp"
 #include "drivers/calibration_store.hpp"
+#include "vision/procam_captures.hpp"
+
+#include <opencv2/imgcodecs.hpp>
 
 namespace keystone::daemon {
 
@@ -86,8 +89,21 @@ std::optional<nlohmann::json> Daemon::calibrateLive(const Request& request, Requ
     auto live = std::make_unique<LiveCalibration>();
     live->what = request.calibrate;
     live->client = context.client;
+    if (!request.dir.empty()) {
+        std::string path;
+        if (auto refusal = clientTarget(request, context, true, &live->recordDir, &path)) return refusal;
+        live->recordLabel = live->recordDir ? request.dir : path;
+        if (!live->recordDir) {
+            try {
+                live->recordDir = std::make_shared<drivers::UniqueFd>(openDirectoryPath(path));
+            } catch (const std::exception& e) {
+                return errorReply(errc::kFailed, e.what());
+            }
+        }
+    }
     vision::ProCamSessionOptions o;
     o.settleFrames = config_.calibrationSettleFrames;
+    o.keepFrames = live->recordDir != nullptr;
     const vision::CrossGrid grid = crossGridFor(projector.width, projector.height);
     live->procam = std::make_unique<vision::ProCamSession>(camera, grid,
                                                            Eigen::Vector2d(request.cardWidth, request.cardHeight), o);
@@ -156,13 +172,32 @@ void Daemon::solveLive() {
     const vision::CrossGrid grid = live_->procam->grid();
     const Eigen::Vector2d card = live_->procam->cardSize();
     const std::vector<vision::ProCamView> views = live_->procam->views();
+    const std::vector<std::vector<cv::Mat>> frames = live_->procam->frames();
+    const std::shared_ptr<drivers::UniqueFd> recordDir = live_->recordDir;
+    const std::string recordLabel = live_->recordLabel;
     const double maxError = config_.calibrationMaxErrorPx;
     const std::string path = statePath(config_, config_.calibration);
     const uint64_t client = live_->client;
-    auto job = [this, camera, grid, card, views, maxError, path, client]() -> Worker::Completion {
+    auto job = [this, camera, grid, card, views, frames, recordDir, recordLabel, maxError, path,
+                client]() -> Worker::Completion {
         std::string error;
         std::optional<vision::ProCamSolution> solution;
         try {
+            if (recordDir) {
+                // The session first: a failed solve is worth a look offline.
+                for (size_t p = 0; p < frames.size(); ++p)
+                    for (size_t f = 0; f < frames[p].size(); ++f) {
+                        std::vector<uchar> png;
+                        if (!cv::imencode(".png", frames[p][f], png))
+                            throw std::runtime_error("Failed to encode a frame for " + recordLabel);
+                        writeAtAtomic(recordDir->get(), vision::procamFrameName(static_cast<int>(p), static_cast<int>(f)),
+                                      std::string_view(reinterpret_cast<const char*>(png.data()), png.size()),
+                                      recordLabel, false);
+                    }
+                vision::ProCamRecording rec{camera, grid, card, static_cast<int>(frames.size())};
+                writeAtAtomic(recordDir->get(), "procam.yml", vision::serializeProCamRecording(rec), recordLabel);
+                syncDirectory(recordDir->get(), recordLabel);
+            }
             std::string why;
             solution = vision::solveProCam(camera, grid, card, views, {}, &why);
             if (!solution) {
@@ -180,7 +215,7 @@ void Daemon::solveLive() {
         } catch (const std::exception& e) {
             error = e.what();
         }
-        return [this, solution, error, path, client] {
+        return [this, solution, error, path, client, recordLabel] {
             const std::string what = live_ ? live_->what : std::string("projector");
             live_.reset();
             if (!error.empty()) {
@@ -201,6 +236,7 @@ void Daemon::solveLive() {
             plane_.reset();
             nlohmann::json figures = procamSolutionJson(*solution);
             figures["file"] = path;
+            if (!recordLabel.empty()) figures["recorded"] = recordLabel;
             char line[200];
             std::snprintf(line, sizeof line,
                           "calibrate projector: %d poses, %d crosses; held-out back-projection %.3f px mean, %.3f px "

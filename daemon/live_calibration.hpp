@@ -1,5 +1,6 @@
 // The live calibrations run through the socket (`calibrate projector`, and
-// `calibrate abort`): the daemon projects what the calibration asks for,
+// `calibrate abort`; `--record DIR` keeps the session for keystone-tool
+// calibrate-procam): the daemon projects what the calibration asks for,
 // feeds it the camera's frames, tells subscribers how far it got and what
 // is missing, and on success solves on the worker, writes calibration.yml
 // atomically and tracks with the new pair. An abort or a failure leaves
@@ -15,6 +16,7 @@
 #include <opencv2/core.hpp>
 #include <string>
 
+#include "drivers/unique_fd.hpp"
 #include "vision/procam_session.hpp"
 
 namespace keystone::daemon {
@@ -24,6 +26,9 @@ struct LiveCalibration {
     uint64_t client = 0;  // the connection waiting for the result
     std::unique_ptr<vision::ProCamSession> procam;
     bool solving = false;  // the poses are in; the worker solves
+    // Where the session is recorded (vision/procam_captures.hpp), when asked.
+    std::shared_ptr<drivers::UniqueFd> recordDir;
+    std::string recordLabel;
     uint64_t frames = 0;   // camera frames fed so far
 };
 

@@ -122,7 +122,13 @@ ParseResult parseLiveCalibration(const json& j, const std::string& cmd, Request 
         return request;
     }
     if (request.calibrate == "projector") {
-        if (auto e = onlyKeys(j, cmd, {"what", "card"})) return *e;
+        if (auto e = onlyKeys(j, cmd, {"what", "card", "dir", "fd"})) return *e;
+        if (auto e = passedFd(j, &request.passedFd)) return *e;
+        if (j.contains("dir")) {
+            if (auto e = nonEmptyString(j, "dir", &request.dir)) return *e;
+        } else if (request.passedFd) {
+            return bad("'fd' needs 'dir'");
+        }
         const auto it = j.find("card");
         if (it == j.end()) return bad("'calibrate' 'projector' needs 'card': [width, height] in metres");
         if (!it->is_array() || it->size() != 2 || !number((*it)[0], 0.05, 3.0, &request.cardWidth) ||

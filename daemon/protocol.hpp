@@ -37,7 +37,7 @@ struct Request {
     // match replies to requests.
     std::optional<nlohmann::json> id;
     ContentSpec content;     // Content
-    std::string dir;         // Snapshot; Record when recordStart
+    std::string dir;         // Snapshot; Record when recordStart; Calibrate projector's recording
     bool recordStart = false;  // Record: start (true) or stop (false)
     std::string mode;          // Mode: "planar" or "surface"
     // Calibrate: what ("surface", "projector", "camera", "abort"), the viewer camera's photograph (a path,

@@ -60,6 +60,15 @@ renderer's warp to an image.
 	keys kept. *--json* prints {"rms_px", "camera_matrix",
 	"camera_distortion", "images_used", "images_rejected"}.
 
+*calibrate-procam* *--captures* _DIR_ *--out* _FILE.yml_ [*--json*]
+	Solve again, offline, a projector-camera calibration session that
+	*keystonectl calibrate projector --record* _DIR_ recorded (_DIR_/procam.yml:
+	the card, the cross grid, the camera's keys; _DIR_/pose_PP_FF.png: each
+	pose's frames), as the daemon solves it, and write the pair to
+	_FILE.yml_ atomically. *--json* prints {"poses", "points", "outliers",
+	"held_out", "held_out_mean_px", "held_out_max_px", "fit_rms_camera_px",
+	"projector_matrix", "R", "t"}.
+
 *demo* [*--out* _DIR_] [*--scenario* _NAME_] [*--frames* _N_]
 	Run the daemon's pipeline in a closed loop on the simulated rig and
 	write a contact sheet of the corrected picture into _DIR_.

@@ -87,7 +87,7 @@ user to it to let them control the daemon.
 	switch to surface mode. A failure says why and keeps the previous map.
 	_--inner_ overrides the configured board.
 
-*calibrate projector* *--card* _W_x_H_
+*calibrate projector* *--card* _W_x_H_ [*--record* _DIR_]
 	Calibrate the projector against the camera (the pair of
 	_calibration.yml_) with a plain white card of _W_ x _H_ metres (e.g.
 	0.42x0.297 for A3), the camera's intrinsics being known. The projector
@@ -105,6 +105,8 @@ user to it to let them control the daemon.
 	the fit, writes _calibration.yml_ atomically and tracks with it. A
 	result worse than *calibration.max_error_px* is refused and the file
 	kept. Without *--timeout* keystonectl waits as long as it takes.
+	*--record* _DIR_ (opened with your rights, created when missing) keeps
+	the session's frames there, for *keystone-tool calibrate-procam*.
 
 *calibrate abort*
 	Stop a running live calibration; the calibration in use and its file

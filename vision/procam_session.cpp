@@ -167,7 +167,10 @@ ProCamStep ProCamSession::verify(const cv::Mat& frame) {
     }
     views_.push_back(std::move(view));
     taken_.push_back(*pose);
-    if (options_.keepFrames) frames_.push_back(std::move(capture_));
+    if (options_.keepFrames) {
+        capture_.push_back(frame.clone());  // the closing white frame
+        frames_.push_back(std::move(capture_));
+    }
     capture_.clear();
     const auto want = missing();
     complete_ = poses() >= options_.maxPoses || (poses() >= options_.minPoses && want.empty());

@@ -65,7 +65,8 @@ public:
     ProCamStep onFrame(const cv::Mat& frame);
 
     const std::vector<ProCamView>& views() const { return views_; }
-    // Per kept pose, its frames in calibrationPatterns' order (keepFrames).
+    // Per kept pose, its frames in calibrationPatterns' order and the
+    // closing white frame (keepFrames).
     const std::vector<std::vector<cv::Mat>>& frames() const { return frames_; }
     int poses() const { return static_cast<int>(views_.size()); }
     bool complete() const { return complete_; }

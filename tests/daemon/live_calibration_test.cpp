@@ -4,12 +4,14 @@
 // person (the simulator) holds the card at pose after pose, the daemon
 // guides on subscribe, solves, stores calibration.yml and tracks with it;
 // the stored pair against the rig's truth. An abort keeps the file as it
-// was; bad requests are refused.
+// was; bad requests are refused; the recorded session (--record) solves
+// offline (keystone-tool calibrate-procam) to the same pair.
 #include <gtest/gtest.h>
 #include <sys/wait.h>
 
 #include <Eigen/Geometry>
 #include <cstdio>
+#include <cstdlib>
 #include <fstream>
 #include <random>
 #include <sstream>
@@ -140,7 +142,9 @@ TEST(DaemonLiveCalibration, CalibratesTheProjectorFromACardAndKeepsTheFileOnAbor
     // The whole session, guided on subscribe.
     Client events(d.socket());
     ASSERT_EQ(events.request({{"cmd", "subscribe"}})["ok"], true);
-    const json r = c.request({{"cmd", "calibrate"}, {"what", "projector"}, {"card", {0.45, 0.32}}}, 240 * patience());
+    const std::string recording = dir.path() + "/session";
+    const json r = c.request({{"cmd", "calibrate"}, {"what", "projector"}, {"card", {0.45, 0.32}}, {"dir", recording}},
+                             240 * patience());
     ASSERT_EQ(r["ok"], true) << r.dump() << d.log();
     std::vector<std::string> stages;
     int withMissing = 0;
@@ -174,6 +178,20 @@ TEST(DaemonLiveCalibration, CalibratesTheProjectorFromACardAndKeepsTheFileOnAbor
     EXPECT_LE(angle, 0.1);
     EXPECT_LE(dt, 0.002);
     EXPECT_TRUE(stored.camera.K.isApprox(truth.camera.K, 1e-12));  // the camera is not touched
+
+    // The recorded session solved again offline: the same result.
+    EXPECT_EQ(r.value("recorded", ""), recording);
+    out.clear();
+    ASSERT_EQ(::system(("'" KEYSTONE_BINARY_DIR "/bin/keystone-tool' calibrate-procam --captures '" + recording +
+                        "' --out '" + dir.path() + "/offline.yml' --json > '" + dir.path() + "/offline.json'")
+                           .c_str()),
+              0);
+    const json offline = json::parse(readAll(dir.path() + "/offline.json"));
+    EXPECT_EQ(offline["poses"], r["poses"]);
+    EXPECT_NEAR(offline.value("held_out_mean_px", 9.0), r.value("held_out_mean_px", 0.0), 0.02) << offline.dump();
+    const vision::ProCamPair again = drivers::loadCalibrationFile(dir.path() + "/offline.yml");
+    EXPECT_LT(Eigen::AngleAxisd(again.R * stored.R.transpose()).angle() * 180 / M_PI, 0.02);
+    EXPECT_LT((again.t - stored.t).norm(), 0.0005);
 
     s = c.request({{"cmd", "status"}});
     EXPECT_EQ(s["calibrated"], true);

@@ -12,5 +12,6 @@ int runEnvelope(int argc, char** argv);
 int runFitSurface(int argc, char** argv);
 int runDetectCheckerboard(int argc, char** argv);
 int runCalibrateCamera(int argc, char** argv);
+int runCalibrateProcam(int argc, char** argv);
 
 }  // namespace keystone::tool

@@ -21,6 +21,7 @@ const Command kCommands[] = {
     {"envelope", keystone::tool::runEnvelope, "envelope [--out DIR] [--quick] [--frames N] [--jobs N]: the operating-envelope sweep (table and picture)"},
     {"detect-checkerboard", keystone::tool::runDetectCheckerboard, "detect-checkerboard IMAGE --inner COLSxROWS [--json] [--draw OUT.png]"},
     {"calibrate-camera", keystone::tool::runCalibrateCamera, "calibrate-camera IMAGE... --inner COLSxROWS --square METRES --out FILE.yml [--json]"},
+    {"calibrate-procam", keystone::tool::runCalibrateProcam, "calibrate-procam --captures DIR --out FILE.yml [--json]: solve a recorded calibrate projector session"},
     {"warp", keystone::tool::runWarp, "warp --in IMG (--homography h0,...,h8 --size WxH | --map MAP.yml) [--renderer gl|cpu] (--out OUT.png | --bench N [--json])"},
     {"fit-surface", keystone::tool::runFitSurface, "fit-surface --capture IMG --inner COLSxROWS --proj-corners FILE.json --projector WxH --content WxH --out MAP.yml [--draw OUT.png]"},
 };

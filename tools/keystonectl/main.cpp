@@ -47,8 +47,10 @@ void usage(FILE* out) {
                  "  calibrate surface [--image FILE] [--inner COLSxROWS]\n"
                  "                                project the board, fit the viewer camera's photograph of it\n"
                  "                                (the simulated rig renders one without --image), store the map\n"
-                 "  calibrate projector --card WxH  project crosses onto a card of W x H metres held at several\n"
+                 "  calibrate projector --card WxH [--record DIR]\n"
+                 "                                project crosses onto a card of W x H metres held at several\n"
                  "                                poses; prints the guidance; solves and stores calibration.yml\n"
+                 "                                (--record keeps the session for keystone-tool calibrate-procam)\n"
                  "  calibrate abort               stop a live calibration, keeping the calibration in use\n"
                  "files and directories are opened with your rights and passed to the daemon;\n"
                  "a refused connection (daemon busy or restarting) is retried for --retry SECONDS (2)\n"
@@ -282,7 +284,7 @@ int main(int argc, char** argv) {
     bool timeoutGiven = false;
     double retry = 2;
     long count = -1;
-    std::string image, inner, card;
+    std::string image, inner, card, recordDir;
     std::vector<std::string> args;
     for (int i = 1; i < argc; ++i) {
         const std::string a = argv[i];
@@ -304,6 +306,7 @@ int main(int argc, char** argv) {
         else if (a == "--image") image = value();
         else if (a == "--inner") inner = value();
         else if (a == "--card") card = value();
+        else if (a == "--record") recordDir = value();
         else if (a == "--version") {
             std::printf("keystonectl %s\n", KEYSTONE_VERSION);
             return kOk;
@@ -323,8 +326,8 @@ int main(int argc, char** argv) {
         return kUsage;
     }
     const std::string& cmd = args[0];
-    if ((!image.empty() || !inner.empty() || !card.empty()) && cmd != "calibrate") {
-        std::fprintf(stderr, "keystonectl: --image, --inner and --card belong to calibrate\n");
+    if ((!image.empty() || !inner.empty() || !card.empty() || !recordDir.empty()) && cmd != "calibrate") {
+        std::fprintf(stderr, "keystonectl: --image, --inner, --card and --record belong to calibrate\n");
         return kUsage;
     }
     bool liveCalibration = false;
@@ -361,9 +364,9 @@ int main(int argc, char** argv) {
         request["mode"] = args[1];
     } else if (cmd == "calibrate" && args.size() == 2 && (args[1] == "projector" || args[1] == "abort")) {
         request["what"] = args[1];
-        if (!image.empty() || !inner.empty() || (args[1] == "abort" && !card.empty())) {
+        if (!image.empty() || !inner.empty() || (args[1] == "abort" && (!card.empty() || !recordDir.empty()))) {
             std::fprintf(stderr, "keystonectl: calibrate %s takes %s\n", args[1].c_str(),
-                         args[1] == "abort" ? "no options" : "--card WxH only");
+                         args[1] == "abort" ? "no options" : "--card WxH [--record DIR] only");
             return kUsage;
         }
         if (args[1] == "projector") {
@@ -374,6 +377,11 @@ int main(int argc, char** argv) {
                 return kUsage;
             }
             request["card"] = {w, h};
+            if (!recordDir.empty()) {
+                passFd = openForDaemon(recordDir, true);
+                request["dir"] = absoluteName(recordDir);
+                request["fd"] = true;
+            }
             // A person holds the card at pose after pose: minutes, not seconds.
             liveCalibration = true;
             if (!timeoutGiven) timeout = 0;
@@ -384,8 +392,8 @@ int main(int argc, char** argv) {
             std::fprintf(stderr, "keystonectl: calibrate takes surface, projector or abort\n");
             return kUsage;
         }
-        if (!card.empty()) {
-            std::fprintf(stderr, "keystonectl: --card belongs to calibrate projector\n");
+        if (!card.empty() || !recordDir.empty()) {
+            std::fprintf(stderr, "keystonectl: --card and --record belong to calibrate projector\n");
             return kUsage;
         }
         request["what"] = args[1];

@@ -1,0 +1,99 @@
+// keystone-tool calibrate-procam --captures DIR --out FILE.yml [--json]:
+// solves a projector-camera session that `keystonectl calibrate projector
+// --record DIR` recorded (vision/procam_captures.hpp) the way the daemon
+// does, and writes the pair to FILE.yml atomically.
+#include <cstdio>
+#include <filesystem>
+#include <nlohmann/json.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "drivers/calibration_store.hpp"
+#include "drivers/files.hpp"
+#include "tools/keystone-tool/commands.hpp"
+#include "vision/procam_captures.hpp"
+
+namespace keystone::tool {
+
+int runCalibrateProcam(int argc, char** argv) {
+    std::string dir, outPath;
+    bool json = false;
+    for (int i = 1; i < argc; ++i) {
+        const std::string a = argv[i];
+        const auto value = [&]() -> std::string {
+            if (i + 1 >= argc) throw std::invalid_argument(a + " needs a value");
+            return argv[++i];
+        };
+        if (a == "--captures")
+            dir = value();
+        else if (a == "--out")
+            outPath = value();
+        else if (a == "--json")
+            json = true;
+        else
+            throw std::invalid_argument("unknown argument '" + a + "'");
+    }
+    if (dir.empty()) throw std::invalid_argument("--captures DIR is required");
+    if (outPath.empty()) throw std::invalid_argument("--out FILE.yml is required");
+
+    const std::string sessionPath = dir + "/procam.yml";
+    const vision::ProCamRecording rec = vision::parseProCamRecording(drivers::readFile(sessionPath), sessionPath);
+    const int frames = 3 + rec.grid.bits();  // the patterns and the closing white frame
+    std::vector<vision::ProCamView> views;
+    for (int p = 0; p < rec.poses; ++p) {
+        std::vector<cv::Mat> images;
+        for (int f = 0; f < frames; ++f) {
+            const std::string path = dir + "/" + vision::procamFrameName(p, f);
+            if (!std::filesystem::exists(path)) {
+                if (f + 1 == frames) break;  // the closing frame is optional
+                throw std::runtime_error(path + ": missing (pose " + std::to_string(p) + " needs " +
+                                         std::to_string(frames - 1) + " frames)");
+            }
+            cv::Mat image = cv::imread(path, cv::IMREAD_COLOR);
+            if (image.empty()) throw std::runtime_error(path + ": not an image");
+            if (image.cols != rec.camera.width || image.rows != rec.camera.height)
+                throw std::runtime_error(path + ": " + std::to_string(image.cols) + "x" + std::to_string(image.rows) +
+                                         ", the camera is " + std::to_string(rec.camera.width) + "x" +
+                                         std::to_string(rec.camera.height));
+            images.push_back(std::move(image));
+        }
+        const auto view = vision::recordedView(images, rec.camera, rec.grid);
+        if (!view) {
+            std::fprintf(stderr, "calibrate-procam: pose %d: no card found, skipped\n", p);
+            continue;
+        }
+        views.push_back(*view);
+    }
+    std::string why;
+    const auto s = vision::solveProCam(rec.camera, rec.grid, rec.cardSize, views, {}, &why);
+    if (!s) throw std::runtime_error(dir + ": " + why);
+    drivers::saveCalibrationFile(outPath, s->pair);
+    if (json) {
+        const auto m = [](const Eigen::MatrixXd& x) {
+            nlohmann::json a = nlohmann::json::array();
+            for (int r = 0; r < x.rows(); ++r)
+                for (int c = 0; c < x.cols(); ++c) a.push_back(x(r, c));
+            return a;
+        };
+        const nlohmann::json j = {{"poses", s->views},
+                                  {"points", s->points},
+                                  {"outliers", s->outliers},
+                                  {"held_out", s->heldOut},
+                                  {"held_out_mean_px", s->heldOutMeanPx},
+                                  {"held_out_max_px", s->heldOutMaxPx},
+                                  {"fit_rms_camera_px", s->fitRmsCameraPx},
+                                  {"projector_matrix", m(s->pair.projector.K)},
+                                  {"R", m(s->pair.R)},
+                                  {"t", m(s->pair.t)}};
+        std::printf("%s\n", j.dump().c_str());
+    } else {
+        std::printf("calibrated from %d poses (%d crosses): held-out crosses back-project %.3f px mean, %.3f px max; "
+                    "fit %.3f camera px RMS; wrote %s\n",
+                    s->views, s->points, s->heldOutMeanPx, s->heldOutMaxPx, s->fitRmsCameraPx, outPath.c_str());
+    }
+    return 0;
+}
+
+}  // namespace keystone::tool
