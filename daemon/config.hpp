@@ -102,6 +102,10 @@ struct Config {
     // below on the same card. One calibration fits and blends both.
     int surfaceProjectors = 1;
     std::string surfaceSecondConnector;     // kms: the second projector's connector ("HDMI-A-2")
+
+    // [calibration] (the live calibrations, daemon/live_calibration.hpp)
+    int calibrationSettleFrames = 2;     // camera frames between a pattern change and one that shows it
+    double calibrationMaxErrorPx = 1.0;  // a result worse than this (held-out / reprojection, px) is refused
 };
 
 // Parses TOML text; `path` names the file in errors. Unknown tables and

@@ -19,6 +19,7 @@
 #include "daemon/control_server.hpp"
 #include "daemon/display.hpp"
 #include "daemon/event_loop.hpp"
+#include "daemon/live_calibration.hpp"
 #include "daemon/recorder.hpp"
 #include "daemon/surface_mode.hpp"
 #include "daemon/worker.hpp"
@@ -119,6 +120,13 @@ private:
     // Captures and detects the board on projector `lit`, then the next
     // projector's, then fits them all (SurfaceCalibration::projectors).
     void surfaceCapture(SurfaceCalibration c, std::vector<SurfaceDetected> done, uint64_t client);
+    // Live calibrations (daemon/live_calibration.cpp): started by a
+    // calibrate request, fed every camera frame, drawn on the output.
+    std::optional<nlohmann::json> calibrateLive(const Request& request, RequestContext& context);
+    void liveFrame(const drivers::Frame& frame);
+    bool liveOutput(ProjectorFrame& out);
+    void liveStatus(nlohmann::json& j) const;
+    void solveLive();
     // The file or directory a request names: the descriptor it passed, or
     // (root and the daemon's user only) nullptr and the path in `*path`. An
     // error reply when neither may be used.
@@ -133,6 +141,9 @@ private:
     drivers::SimSource* sim_ = nullptr;  // source_, when it is the simulated rig
     std::unique_ptr<Display> display_;
     std::optional<vision::ProCamPair> pair_;
+    // The calibration file's camera, when it has no projector keys yet (a
+    // new board: calibrate-camera done, calibrate projector not).
+    std::optional<vision::CameraModel> cameraOnly_;
     std::unique_ptr<vision::PlanarTracker> tracker_;
     std::shared_ptr<Content> content_;
     std::string contentName_;  // the client's name for passed content
@@ -166,6 +177,7 @@ private:
     // The last good correction: projected while searching again or paused.
     std::optional<Eigen::Matrix3d> prewarp_;
     SurfaceState surface_;
+    std::unique_ptr<LiveCalibration> live_;  // a live calibration, while one runs
     std::optional<vision::Plane> plane_;
     Eigen::Matrix3d H_cam_proj_ = Eigen::Matrix3d::Identity();
     cv::Mat lastCamera_;

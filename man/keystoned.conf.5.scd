@@ -97,6 +97,10 @@ The simulated rig, with *source* = "sim".
 
 *scenario* = _NAME_
 	The motion of the simulated projector (*keystone-tool sim --list*).
+	*card* is the projector-camera calibration session: the rig still
+	before a dark wall, a white card of 0.45 x 0.32 m held at 12 poses in
+	the projection (for *keystonectl calibrate projector --card 0.45x0.32*,
+	with *calibration.settle_frames* = 0).
 
 *frames* = _N_
 	Frames to play, 0 for the scenario's own length.
@@ -192,6 +196,18 @@ The simulated rig, with *source* = "sim".
 *second_connector* = _NAME_
 	The second projector's DRM connector on the same card ("HDMI-A-2"),
 	with *kind* = "kms" and *projectors* = 2 only (and required there).
+# [calibration]
+
+The live calibrations (*keystonectl calibrate projector*).
+
+*settle_frames* = _N_
+	Camera frames to let pass after the projector changes its pattern
+	before a frame is taken as showing it: the camera's pipeline latency
+	and exposure, 0 to 30. Default: 2 (the simulated rig needs 0).
+
+*max_error_px* = _PX_
+	The worst result stored: the mean back-projection error of the crosses
+	held out of the fit, projector pixels. Default: 1.0.
 
 # EXAMPLE
 

@@ -13,5 +13,6 @@ int runFitSurface(int argc, char** argv);
 int runDetectCheckerboard(int argc, char** argv);
 int runCalibrateCamera(int argc, char** argv);
 int runSurfaceSheet(int argc, char** argv);
+int runCalibrateProcam(int argc, char** argv);
 
 }  // namespace keystone::tool
