@@ -18,12 +18,15 @@ target_link_libraries(keystoned PRIVATE keystone_daemon keystone_options)
 set(KEYSTONE_SYSTEMD_UNIT_DIR "lib/systemd/system" CACHE STRING "systemd unit directory, relative to the prefix")
 set(KEYSTONE_SYSUSERS_DIR "lib/sysusers.d" CACHE STRING "sysusers.d directory, relative to the prefix")
 set(KEYSTONE_TMPFILES_DIR "lib/tmpfiles.d" CACHE STRING "tmpfiles.d directory, relative to the prefix")
+set(KEYSTONE_MODULES_LOAD_DIR "lib/modules-load.d" CACHE STRING "modules-load.d directory, relative to the prefix")
 install(TARGETS keystoned RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 install(FILES ${PROJECT_SOURCE_DIR}/systemd/keystoned.service ${PROJECT_SOURCE_DIR}/systemd/keystoned.socket
   DESTINATION ${KEYSTONE_SYSTEMD_UNIT_DIR})
 install(FILES ${PROJECT_SOURCE_DIR}/systemd/keystoned.sysusers DESTINATION ${KEYSTONE_SYSUSERS_DIR}
   RENAME keystoned.conf)
 install(FILES ${PROJECT_SOURCE_DIR}/systemd/keystoned.tmpfiles DESTINATION ${KEYSTONE_TMPFILES_DIR}
+  RENAME keystoned.conf)
+install(FILES ${PROJECT_SOURCE_DIR}/systemd/keystoned.modules-load DESTINATION ${KEYSTONE_MODULES_LOAD_DIR}
   RENAME keystoned.conf)
 install(FILES ${PROJECT_SOURCE_DIR}/config/keystoned.conf ${PROJECT_SOURCE_DIR}/config/sim.conf
   DESTINATION ${CMAKE_INSTALL_SYSCONFDIR}/keystoned)

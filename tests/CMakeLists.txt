@@ -169,4 +169,15 @@ if(NOT CMAKE_CROSSCOMPILING AND CMAKE_SYSTEM_PROCESSOR MATCHES "^(x86_64|AMD64)$
     add_test(NAME vm.gl_dmabuf COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/vm/gl_dmabuf.sh ${CMAKE_BINARY_DIR}/bin)
     set_tests_properties(vm.gl_dmabuf PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300 RUN_SERIAL TRUE LABELS vm)
   endif()
+  # The board booted: systemd as PID 1 with the Debian packages of `make
+  # deb` (KEYSTONE_DEB_DIR) installed; socket activation, the watchdog, the
+  # camera unplugged, and vivid -> tracker -> GL -> KMS with the scanout's
+  # pixels checked. Skips (77) without the packages of this version.
+  if(KEYSTONE_V4L2 AND KEYSTONE_KMS)
+    set(KEYSTONE_DEB_DIR ${PROJECT_SOURCE_DIR}/build-deb CACHE PATH "Where make deb leaves the packages vm.boot_systemd installs")
+    add_executable(screen_check ${CMAKE_CURRENT_SOURCE_DIR}/vm/screen_check.cpp)
+    target_link_libraries(screen_check PRIVATE keystone_gl nlohmann_json::nlohmann_json)
+    add_test(NAME vm.boot_systemd COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/vm/boot_systemd.sh ${CMAKE_BINARY_DIR}/bin ${KEYSTONE_DEB_DIR})
+    set_tests_properties(vm.boot_systemd PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 600 RUN_SERIAL TRUE LABELS vm)
+  endif()
 endif()

@@ -1,0 +1,24 @@
+#!/bin/sh
+# The board's set-up after `apt install ./keystoned_*.deb`, run by
+# run-in-vm --setup in the guest's root before it boots (tests/vm/boot_systemd.sh):
+# the configuration edited for the test rig, the calibration in the state
+# directory, a user of the control group, and one drop-in that only an
+# emulated machine needs.
+#
+# usage: boot_setup.sh DIR   (DIR: keystoned.conf, calibration.yml)
+set -eu
+dir=$1
+install -m 0644 "$dir/keystoned.conf" /etc/keystoned/keystoned.conf
+# (the state directory is the package's, made by its tmpfiles snippet)
+install -o keystoned -g keystoned -m 0640 "$dir/calibration.yml" /var/lib/keystoned/calibration.yml
+# A member of the control group, for the socket's permissions.
+useradd --system --no-create-home --groups keystone keystone-tester
+# virtio-gpu has no GPU behind it: Mesa renders with llvmpipe, which
+# JIT-compiles its shaders into memory it then makes executable, what
+# MemoryDenyWriteExecute= forbids. A board's GPU driver compiles for the GPU
+# and runs under the unit as shipped.
+mkdir -p /etc/systemd/system/keystoned.service.d
+cat >/etc/systemd/system/keystoned.service.d/llvmpipe.conf <<'UNIT'
+[Service]
+MemoryDenyWriteExecute=no
+UNIT

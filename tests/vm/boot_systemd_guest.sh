@@ -1,0 +1,150 @@
+#!/bin/sh
+# The guest half of tests/vm/boot_systemd.sh, run by systemd (PID 1) as
+# vm-command.service once the booted system is up.
+#
+# usage: boot_systemd_guest.sh DIR VERSION
+#   DIR (the share): frame.yuyv (the camera's frame), content.png in;
+#   status.json, dump-request out, screen.png back from the host.
+set -u
+dir=$1
+version=$2
+feeder=
+trap '[ -n "$feeder" ] && kill "$feeder" 2>/dev/null' EXIT
+fail() {
+    echo "FAIL: $*"
+    journalctl -b -u keystoned.service -u keystoned.socket --no-pager 2>&1 | tail -n 40
+    exit 1
+}
+step() { echo "guest [$(cut -d" " -f1 /proc/uptime) s]: $*"; }
+sock=/run/keystoned/control.sock
+ctl() { keystonectl --socket $sock --timeout 30 "$@"; }
+field() { ctl --json status | python3 -c "import json,sys; j=json.load(sys.stdin); print($1)"; }
+wait_for() { # SECONDS DESCRIPTION COMMAND...: until COMMAND succeeds
+    seconds=$1 what=$2
+    shift 2
+    deadline=$(($(date +%s) + seconds))
+    until "$@" >/dev/null 2>&1; do
+        [ "$(date +%s)" -lt $deadline ] || fail "$what (after $seconds s)"
+        sleep 0.5
+    done
+}
+tracking() { [ "$(field "j['state']")" = tracking ]; }
+unit() { systemctl show -p "$1" --value keystoned.service; }
+vivid_up() {
+    modprobe vivid n_devs=1 node_types=0x101 || fail "modprobe vivid"
+    wait_for 20 "udev gave /dev/video0 to the video group" sh -c 'ls -l /dev/video0 | grep -q " video "'
+    v4l2-ctl -d /dev/video0 --set-input 3 >/dev/null && v4l2-ctl -d /dev/video1 --set-output 1 >/dev/null &&
+        v4l2-ctl -d /dev/video0 --set-dv-bt-timings index=0 >/dev/null &&
+        v4l2-ctl -d /dev/video1 --set-dv-bt-timings index=0 >/dev/null &&
+        v4l2-ctl -d /dev/video1 --set-fmt-video-out width=640,height=480,pixelformat=YUYV &&
+        v4l2-ctl -d /dev/video0 --set-fmt-video width=640,height=480,pixelformat=YUYV &&
+        v4l2-ctl -d /dev/video0 --set-ctrl loop_video=1,osd_text_mode=2 || fail "set vivid up"
+    v4l2-ctl -d /dev/video1 --stream-out-mmap 4 --stream-from "$dir/frame.yuyv" --stream-loop >"$dir/feeder.log" 2>&1 &
+    feeder=$!
+}
+vivid_down() {
+    kill "$feeder" 2>/dev/null
+    wait "$feeder" 2>/dev/null
+    feeder=
+}
+
+step "booted: $(systemctl is-system-running 2>&1)"
+[ "$(cat /proc/1/comm)" = systemd ] || fail "PID 1 is $(cat /proc/1/comm), not systemd"
+
+# 1. The package, installed before the boot, enabled its units and the
+# boot started them: keystoned.service from multi-user.target, with no
+# camera yet, and READY (active) all the same.
+[ "$(dpkg-query -W -f='${Status} ${Version}' keystoned)" = "install ok installed $version" ] ||
+    fail "keystoned $version is not installed: $(dpkg-query -W keystoned 2>&1)"
+for u in keystoned.service keystoned.socket; do
+    [ "$(systemctl is-enabled $u)" = enabled ] || fail "$u is $(systemctl is-enabled $u 2>&1), not enabled"
+done
+[ "$(systemctl is-active keystoned.socket)" = active ] || fail "keystoned.socket is not listening"
+wait_for 120 "keystoned.service active (READY) after the boot" sh -c '[ "$(systemctl is-active keystoned.service)" = active ]'
+[ "$(unit NRestarts)" = 0 ] || fail "keystoned restarted $(unit NRestarts) times during the boot"
+ctl status
+[ "$(field "j['source']")" = none ] || fail "a camera is there before vivid was loaded"
+[ "$(field "j['version']")" = "$version" ] || fail "status names another version"
+systemctl status keystoned.service --no-pager | grep -q "waiting for camera" ||
+    fail "STATUS= does not say it waits for the camera: $(systemctl status keystoned.service --no-pager)"
+# The socket is the unit's (mode 0660, group keystone): a member of the
+# group gets through, another user does not.
+setpriv --reuid=keystone-tester --regid=keystone-tester --init-groups keystonectl --socket $sock status >/dev/null ||
+    fail "a member of the keystone group cannot use the socket: $(ls -ld /run/keystoned $sock)"
+setpriv --reuid=nobody --regid=nogroup --clear-groups keystonectl --socket $sock status >/dev/null 2>&1 &&
+    fail "nobody can use the socket: $(ls -ld /run/keystoned $sock)"
+step "the boot started keystoned, which waits for its camera"
+
+# 2. The camera appears; keystoned opens it and tracks the frame it sees.
+vivid_up
+wait_for 120 "keystoned tracks the vivid camera" tracking
+ctl status | grep -q "^source: *v4l2 /dev/video0 640x480 YUYV$" || fail "status does not name the vivid camera: $(ctl status)"
+field "j['display']" | grep -q "^kms /dev/dri/card0 Virtual-1 " ||
+    fail "the display is not virtio-gpu's Virtual-1 on KMS: $(field "j['display']")"
+step "tracking"
+
+# 3. The V4L2 -> tracker -> GL -> KMS path: the content through the
+# correction it holds while paused, on virtio-gpu's plane. The host takes a
+# screendump and compares it with the expected pre-warp (screen_check).
+ctl content image "$dir/content.png" >/dev/null || fail "content image: $(ctl content image "$dir/content.png" 2>&1)"
+ctl pause >/dev/null || fail "pause"
+sleep 2
+ctl --json status >"$dir/status.json" || fail "status"
+grep -q '"state": *"paused"' "$dir/status.json" || fail "not paused: $(cat "$dir/status.json")"
+touch "$dir/dump-request"
+wait_for 60 "the host's screendump" test -s "$dir/screen.done"
+# The correction shown did not change while the host looked.
+ctl --json status | python3 -c "import json,sys; a=json.load(open('$dir/status.json')); b=json.load(sys.stdin); sys.exit(a['prewarp'] != b['prewarp'])" ||
+    fail "the pre-warp changed during the screendump"
+ctl resume >/dev/null || fail "resume"
+step "screendump taken"
+
+# 4. The camera unplugged mid-run: keystoned serves the socket, says the
+# camera is gone, lets go of the node (rmmod works), and tracks again when
+# it is back.
+vivid_down
+echo vivid.0 >/sys/bus/platform/drivers/vivid/unbind || fail "unbind vivid.0"
+wait_for 30 "status says the camera is gone" sh -c "[ \"\$(keystonectl --socket $sock --json status | python3 -c 'import json,sys; print(json.load(sys.stdin)[\"source\"])')\" = none ]"
+ctl status
+[ "$(systemctl is-active keystoned.service)" = active ] || fail "keystoned stopped with the camera"
+[ "$(unit NRestarts)" = 0 ] || fail "keystoned was restarted when the camera went"
+wait_for 20 "rmmod vivid (keystoned let go of the node)" rmmod vivid
+vivid_up
+wait_for 120 "keystoned tracks again after the camera came back" tracking
+step "tracks again after the unplug"
+
+# 5. The watchdog: stopped with SIGSTOP, keystoned stops pinging; systemd
+# kills it after WatchdogSec and starts it again after RestartSec.
+pid=$(unit MainPID)
+wd=$(($(unit WatchdogUSec) / 1000000))
+rs=$(($(unit RestartUSec) / 1000000))
+[ "$wd" -gt 0 ] || fail "no WatchdogSec on keystoned.service"
+t0=$(date +%s)
+kill -STOP "$pid"
+wait_for $((wd + rs + 60)) "systemd restarted keystoned after SIGSTOP" sh -c \
+    "[ \"\$(systemctl show -p MainPID --value keystoned.service)\" != $pid ] && [ \"\$(systemctl is-active keystoned.service)\" = active ]"
+t1=$(date +%s)
+[ "$(unit NRestarts)" -ge 1 ] || fail "NRestarts did not grow"
+journalctl -b -u keystoned.service --no-pager | grep -qi "watchdog timeout" || fail "the journal names no watchdog timeout"
+# The kill comes WatchdogSec after the last ping, the new process RestartSec
+# later; READY once it has started (which takes long on an emulated CPU).
+[ $((t1 - t0)) -ge "$wd" ] || fail "restarted after $((t1 - t0)) s, before WatchdogSec=$wd"
+killed=$(journalctl -b -u keystoned.service -o short-unix --no-pager | sed -n 's/^\([0-9]*\)\..*[Ww]atchdog timeout.*/\1/p' | tail -n 1)
+[ -n "$killed" ] && [ $((killed - t0)) -le $((wd + 2)) ] ||
+    fail "the watchdog fired $((killed - t0)) s after SIGSTOP, WatchdogSec is $wd"
+wait_for 120 "keystoned tracks again after the restart" tracking
+step "watchdog: killed $((killed - t0)) s after SIGSTOP, active again after $((t1 - t0)) s (WatchdogSec=$wd, RestartSec=$rs)"
+
+# 6. Socket activation: the service stopped, the socket stays; a client's
+# connection starts keystoned again, which takes over the listening socket.
+systemctl stop keystoned.service || fail "systemctl stop keystoned.service"
+[ "$(systemctl is-active keystoned.service)" = inactive ] || fail "keystoned.service is $(systemctl is-active keystoned.service) after stop"
+[ "$(systemctl is-active keystoned.socket)" = active ] || fail "stopping the service stopped the socket"
+[ -S $sock ] || fail "$sock is gone with the service: $(ls -la /run/keystoned 2>&1)"
+keystonectl --socket $sock --timeout 120 status >/dev/null || fail "keystonectl status did not start keystoned through the socket"
+[ "$(systemctl is-active keystoned.service)" = active ] || fail "keystoned answered but is not active"
+journalctl -b -u keystoned.service --no-pager | grep -q "socket" || true
+wait_for 120 "keystoned tracks after its socket activation" tracking
+step "socket activation"
+vivid_down
+step "ok"
