@@ -17,8 +17,12 @@ useradd --system --no-create-home --groups keystone keystone-tester
 # JIT-compiles its shaders into memory it then makes executable, what
 # MemoryDenyWriteExecute= forbids. A board's GPU driver compiles for the GPU
 # and runs under the unit as shipped.
+# And the same software renderer on an emulated CPU takes longer than the
+# board's WatchdogSec=10 for its first frames (the shaders' JIT compile
+# alone): the watchdog is given 30 s here.
 mkdir -p /etc/systemd/system/keystoned.service.d
 cat >/etc/systemd/system/keystoned.service.d/llvmpipe.conf <<'UNIT'
 [Service]
 MemoryDenyWriteExecute=no
+WatchdogSec=30
 UNIT

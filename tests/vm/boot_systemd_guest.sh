@@ -48,6 +48,8 @@ vivid_down() {
     feeder=
 }
 
+read -r t0 t1 </run/vm-debs-installed 2>/dev/null &&
+    step "the packages were installed by dpkg at ${t0}-${t1} s, before systemd started"
 step "booted: $(systemctl is-system-running 2>&1)"
 [ "$(cat /proc/1/comm)" = systemd ] || fail "PID 1 is $(cat /proc/1/comm), not systemd"
 
@@ -73,7 +75,7 @@ setpriv --reuid=keystone-tester --regid=keystone-tester --init-groups keystonect
     fail "a member of the keystone group cannot use the socket: $(ls -ld /run/keystoned $sock)"
 setpriv --reuid=nobody --regid=nogroup --clear-groups keystonectl --socket $sock status >/dev/null 2>&1 &&
     fail "nobody can use the socket: $(ls -ld /run/keystoned $sock)"
-step "the boot started keystoned, which waits for its camera"
+step "the boot started keystoned (READY at $(($(unit ActiveEnterTimestampMonotonic) / 1000000)) s), which waits for its camera"
 
 # 2. The camera appears; keystoned opens it and tracks the frame it sees.
 vivid_up
