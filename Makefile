@@ -20,12 +20,14 @@ configure: deps $(BUILD_DIR)/CMakeCache.txt
 build: configure
 	cmake --build $(BUILD_DIR) -j$(JOBS)
 
-test: build
-	cd $(BUILD_DIR) && ctest --output-on-failure -j$(JOBS) --timeout 600
+# deb: the packages vm.boot_systemd installs (a no-op while the sources are
+# those of the packages in DEB_DIR).
+test: build deb
+	cd $(BUILD_DIR) && KEYSTONE_DEB_DIR=$(abspath $(DEB_DIR)) ctest --output-on-failure -j$(JOBS) --timeout 600
 
 # The qemu guests alone (tests/vm): real kernel drivers, the systemd boot.
-test-vm: build
-	cd $(BUILD_DIR) && ctest --output-on-failure -R '^vm\.' --timeout 600
+test-vm: build deb
+	cd $(BUILD_DIR) && KEYSTONE_DEB_DIR=$(abspath $(DEB_DIR)) ctest --output-on-failure -R '^vm\.' --timeout 600
 
 demo: build
 	./scripts/demo $(BUILD_DIR)

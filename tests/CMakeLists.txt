@@ -178,6 +178,6 @@ if(NOT CMAKE_CROSSCOMPILING AND CMAKE_SYSTEM_PROCESSOR MATCHES "^(x86_64|AMD64)$
     add_executable(screen_check ${CMAKE_CURRENT_SOURCE_DIR}/vm/screen_check.cpp)
     target_link_libraries(screen_check PRIVATE keystone_gl nlohmann_json::nlohmann_json)
     add_test(NAME vm.boot_systemd COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/vm/boot_systemd.sh ${CMAKE_BINARY_DIR}/bin ${KEYSTONE_DEB_DIR})
-    set_tests_properties(vm.boot_systemd PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 600 RUN_SERIAL TRUE LABELS vm)
+    set_tests_properties(vm.boot_systemd PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 900 RUN_SERIAL TRUE LABELS vm)
   endif()
 endif()

@@ -13,6 +13,14 @@ install -m 0644 "$dir/keystoned.conf" /etc/keystoned/keystoned.conf
 install -o keystoned -g keystoned -m 0640 "$dir/calibration.yml" /var/lib/keystoned/calibration.yml
 # A member of the control group, for the socket's permissions.
 useradd --system --no-create-home --groups keystone keystone-tester
+# vivid's nodes appear root's alone: the test sets the camera up (input,
+# timings, format, the loop) and only then gives the node to the video
+# group, the moment a board's camera is plugged in. keystoned, waiting for
+# its camera, would otherwise open the node first and the set-up find it
+# busy.
+cat >/etc/udev/rules.d/70-vivid-unplugged.rules <<'RULES'
+SUBSYSTEM=="video4linux", ATTR{name}=="vivid-*", GROUP="root", MODE="0600"
+RULES
 # virtio-gpu has no GPU behind it: Mesa renders with llvmpipe, which
 # JIT-compiles its shaders into memory it then makes executable, what
 # MemoryDenyWriteExecute= forbids. A board's GPU driver compiles for the GPU

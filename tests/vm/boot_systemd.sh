@@ -21,7 +21,8 @@
 #      keystoned again through it.
 #
 # usage: boot_systemd.sh BIN DEB_DIR   (BIN: keystone-tool, vivid_frames,
-# screen_check; DEB_DIR: the packages of this version, from `make deb`)
+# screen_check; DEB_DIR: the packages of this version, from `make deb`;
+# $KEYSTONE_DEB_DIR, when set, instead)
 # Exit 77 when no guest can be started or a piece is missing.
 set -u
 bin=$(cd "$1" && pwd)
@@ -31,8 +32,10 @@ arch=$(dpkg --print-architecture)
 for program in keystone-tool vivid_frames screen_check; do
     [ -x "$bin/$program" ] || { echo "SKIP: $bin/$program not built"; exit 77; }
 done
-daemon_deb=$2/keystoned_${version}_$arch.deb
-tools_deb=$2/keystone-tools_${version}_$arch.deb
+# (make test and make test-vm name their DEB_DIR)
+deb_dir=${KEYSTONE_DEB_DIR:-$2}
+daemon_deb=$deb_dir/keystoned_${version}_$arch.deb
+tools_deb=$deb_dir/keystone-tools_${version}_$arch.deb
 for f in "$daemon_deb" "$tools_deb"; do
     [ -f "$f" ] || { echo "SKIP: no $f (make deb)"; exit 77; }
 done
@@ -87,7 +90,9 @@ EOF
 ) &
 watcher=$!
 
-"$src/scripts/vm/run-in-vm" --timeout 540 --memory 1536 --monitor "$monitor" \
+# Two CPUs: llvmpipe draws with two threads, and the test runs alone
+# (RUN_SERIAL).
+"$src/scripts/vm/run-in-vm" --timeout 840 --memory 1536 --cpus 2 --monitor "$monitor" \
     --qemu -device --qemu virtio-gpu-pci \
     --deb "$daemon_deb" --deb "$tools_deb" --setup "$src/tests/vm/boot_setup.sh" --share "$share" -- \
     sh "$src/tests/vm/boot_systemd_guest.sh" "$share" "$version"
