@@ -27,10 +27,12 @@ RULES
 # and runs under the unit as shipped.
 # And the same software renderer on an emulated CPU takes longer than the
 # board's WatchdogSec=10 for its first frames (the shaders' JIT compile
-# alone): the watchdog is given 30 s here.
+# alone): the watchdog is given 30 s here, and the start (libraries over 9p,
+# EGL's set-up) three minutes.
 mkdir -p /etc/systemd/system/keystoned.service.d
 cat >/etc/systemd/system/keystoned.service.d/llvmpipe.conf <<'UNIT'
 [Service]
 MemoryDenyWriteExecute=no
 WatchdogSec=30
+TimeoutStartSec=180
 UNIT

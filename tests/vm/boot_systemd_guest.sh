@@ -17,7 +17,7 @@ fail() {
 }
 step() { echo "guest [$(cut -d" " -f1 /proc/uptime) s]: $*"; }
 sock=/run/keystoned/control.sock
-ctl() { keystonectl --socket $sock --timeout 30 "$@"; }
+ctl() { keystonectl --socket $sock --timeout 60 "$@"; }
 field() { ctl --json status | python3 -c "import json,sys; j=json.load(sys.stdin); print($1)"; }
 wait_for() { # SECONDS DESCRIPTION COMMAND...: until COMMAND succeeds
     seconds=$1 what=$2
@@ -65,7 +65,7 @@ for u in keystoned.service keystoned.socket; do
     [ "$(systemctl is-enabled $u)" = enabled ] || fail "$u is $(systemctl is-enabled $u 2>&1), not enabled"
 done
 [ "$(systemctl is-active keystoned.socket)" = active ] || fail "keystoned.socket is not listening"
-wait_for 120 "keystoned.service active (READY) after the boot" sh -c '[ "$(systemctl is-active keystoned.service)" = active ]'
+wait_for 200 "keystoned.service active (READY) after the boot" sh -c '[ "$(systemctl is-active keystoned.service)" = active ]'
 [ "$(unit NRestarts)" = 0 ] || fail "keystoned restarted $(unit NRestarts) times during the boot"
 ctl status
 [ "$(field "j['source']")" = none ] || fail "a camera is there before vivid was loaded"
@@ -121,12 +121,14 @@ step "tracks again after the unplug"
 # 5. The watchdog: stopped with SIGSTOP, keystoned stops pinging; systemd
 # kills it after WatchdogSec and starts it again after RestartSec.
 pid=$(unit MainPID)
-wd=$(($(unit WatchdogUSec) / 1000000))
-rs=$(($(unit RestartUSec) / 1000000))
-[ "$wd" -gt 0 ] || fail "no WatchdogSec on keystoned.service"
+# (systemctl shows them as "30s", "2s")
+seconds() { unit "$1" | sed -n 's/^\([0-9][0-9]*\)s$/\1/p'; }
+wd=$(seconds WatchdogUSec)
+rs=$(seconds RestartUSec)
+[ -n "$wd" ] && [ -n "$rs" ] || fail "WatchdogSec '$(unit WatchdogUSec)', RestartSec '$(unit RestartUSec)': not whole seconds"
 t0=$(date +%s)
 kill -STOP "$pid"
-wait_for $((wd + rs + 60)) "systemd restarted keystoned after SIGSTOP" sh -c \
+wait_for $((wd + rs + 180)) "systemd restarted keystoned after SIGSTOP" sh -c \
     "[ \"\$(systemctl show -p MainPID --value keystoned.service)\" != $pid ] && [ \"\$(systemctl is-active keystoned.service)\" = active ]"
 t1=$(date +%s)
 [ "$(unit NRestarts)" -ge 1 ] || fail "NRestarts did not grow"
@@ -135,7 +137,7 @@ journalctl -b -u keystoned.service --no-pager | grep -qi "watchdog timeout" || f
 # later; READY once it has started (which takes long on an emulated CPU).
 [ $((t1 - t0)) -ge "$wd" ] || fail "restarted after $((t1 - t0)) s, before WatchdogSec=$wd"
 killed=$(journalctl -b -u keystoned.service -o short-unix --no-pager | sed -n 's/^\([0-9]*\)\..*[Ww]atchdog timeout.*/\1/p' | tail -n 1)
-[ -n "$killed" ] && [ $((killed - t0)) -le $((wd + 2)) ] ||
+[ -n "$killed" ] && [ $((killed - t0)) -le $((wd + 5)) ] ||
     fail "the watchdog fired $((killed - t0)) s after SIGSTOP, WatchdogSec is $wd"
 wait_for 120 "keystoned tracks again after the restart" tracking
 step "watchdog: killed $((killed - t0)) s after SIGSTOP, active again after $((t1 - t0)) s (WatchdogSec=$wd, RestartSec=$rs)"
@@ -146,7 +148,7 @@ systemctl stop keystoned.service || fail "systemctl stop keystoned.service"
 [ "$(systemctl is-active keystoned.service)" = inactive ] || fail "keystoned.service is $(systemctl is-active keystoned.service) after stop"
 [ "$(systemctl is-active keystoned.socket)" = active ] || fail "stopping the service stopped the socket"
 [ -S $sock ] || fail "$sock is gone with the service: $(ls -la /run/keystoned 2>&1)"
-keystonectl --socket $sock --timeout 120 status >/dev/null || fail "keystonectl status did not start keystoned through the socket"
+keystonectl --socket $sock --timeout 200 status >/dev/null || fail "keystonectl status did not start keystoned through the socket"
 [ "$(systemctl is-active keystoned.service)" = active ] || fail "keystoned answered but is not active"
 journalctl -b -u keystoned.service --no-pager | grep -q "socket" || true
 wait_for 120 "keystoned tracks after its socket activation" tracking
