@@ -27,12 +27,13 @@ RULES
 # and runs under the unit as shipped.
 # And the same software renderer on an emulated CPU takes longer than the
 # board's WatchdogSec=10 for its first frames (the shaders' JIT compile
-# alone): the watchdog is given 30 s here, and the start (libraries over 9p,
+# alone; 30 s were exceeded once on a loaded machine, right after the camera
+# came): the watchdog is given 60 s here, and the start (libraries over 9p,
 # EGL's set-up) three minutes.
 mkdir -p /etc/systemd/system/keystoned.service.d
 cat >/etc/systemd/system/keystoned.service.d/llvmpipe.conf <<'UNIT'
 [Service]
 MemoryDenyWriteExecute=no
-WatchdogSec=30
+WatchdogSec=60
 TimeoutStartSec=180
 UNIT

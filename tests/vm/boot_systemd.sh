@@ -83,7 +83,7 @@ until_prompt()
 s.sendall(("screendump %s -f png\n" % sys.argv[2]).encode())
 until_prompt()
 EOF
-            cp "$tmp/screen.png" "$share/screen.png" 2>/dev/null && echo done >"$share/screen.done"
+            cp "$tmp/screen.png" "$share/screen.png" 2>/dev/null && echo taken >"$share/screen.done"
         fi
         sleep 0.2
     done
