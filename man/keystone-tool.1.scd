@@ -31,12 +31,14 @@ renderer's warp to an image.
 	ISP, JPEG, rolling shutter, DLP colour sequence, room light, lens,
 	distance and angles).
 
-*envelope* [*--out* _DIR_] [*--quick*] [*--frames* _N_] [*--jobs* _N_]
+*envelope* [*--out* _DIR_] [*--quick*] [*--frames* _N_] [*--jobs* _N_] [*--only* _TEXT_] [*--effects* _SPEC_ [*--scenario* _NAME_]]
 	Sweep the planar tracker over its operating envelope, one knob at a
 	time from a nominal point plus combined worst cases and cells outside
 	the promise, and write envelope.md, .csv, .json and .png into _DIR_.
 	*--quick* runs a few frames a cell, *--frames* sets the frames a cell,
-	*--jobs* the cells run at once.
+	*--jobs* the cells run at once, *--only* runs just the cells whose
+	label or effects contain _TEXT_, *--effects* one cell of the given
+	effects (as *sim --effects*) on *--scenario* (default hold).
 
 *detect-checkerboard* _IMAGE_ *--inner* _COLSxROWS_ [*--json*] [*--draw* _OUT.png_]
 	Find the checkerboard's inner corners in _IMAGE_ and label them,

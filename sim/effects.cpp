@@ -290,7 +290,17 @@ void applyEffects(Scenario& scene, const std::vector<std::pair<std::string, std:
         } else if (name == "wall_edge") {
             look.edge.enabled = true;
             look.edge.x = opt(0.55);
-        } else if (name == "ambient") optics.ambient = inRange(name, value, 0, 100) * optics.projectorGain;
+        } else if (name == "ambient") {
+            // Room light adds to the projector's on the sensor; the exposure
+            // is set for the room (a camera's auto exposure, or a user who
+            // locks it in that light), so that the brightest the wall gets,
+            // under both at full, lands where it does in the nominal room
+            // instead of past full scale: nothing saturates but what would
+            // exceed it there too (a specular glint, not the wall).
+            const double before = optics.ambient;
+            optics.ambient = inRange(name, value, 0, 100) * optics.projectorGain;
+            s.exposureGain *= (before + optics.projectorGain) / (optics.ambient + optics.projectorGain);
+        }
         else throw std::invalid_argument("effect " + name + " must be given when the scenario is made");
     }
     scene.rig = scene.rig.withOptics(optics).withLook(look);

@@ -70,10 +70,19 @@ INSTANTIATE_TEST_SUITE_P(
         // 320x240: the issue asks for the figures there; the angle is what
         // 0.04 px of corner error makes at that size.
         GateCase{"frame3px_320", "hold", "frame_px=3,size=320x240", 24, {0.98, 0.3, 0.9, 1.1}},
-        // Not here: the MJPEG webcam and the dlp_short preset, which the
-        // default refinement does not lock (README, "With the simulator's
-        // camera, projector and room effects").
-        GateCase{"Short_ambient", "hold", "ambient=1", 24, {0.98, 0.3, 1.2, 1.4}},
+        // MJPEG q70 (4:2:0) with drifting exposure and white balance: the
+        // chroma leaks the band's contrast into R+B under it, which the
+        // albedo test takes out (vision/planar/refine.cpp).
+        GateCase{"webcam", "hold", "webcam", 24},
+        // Room light as bright as the projector's green and twice it, the
+        // exposure set for the room (sim/effects.cpp).
+        GateCase{"ambient", "hold", "ambient=1", 24},
+        GateCase{"ambient2", "hold", "ambient=2", 24},
+        // The camera turned: the frame's left side off its view all along,
+        // found from three sides (vision/planar/partial_frame.hpp).
+        GateCase{"side_off_view", "hold", "turn=-14", 24},
+        // Not here: the dlp_short preset, which the default refinement does
+        // not lock on every frame (README).
         GateCase{"Short_nv12", "hold", "chroma=nv12,tone=filmic", 24, {0.98, 0.2, 0.7, 0.9}},
         GateCase{"Short_combined", "hold", "picam,frame_px=3,ambient=2,poster,green_content,wall=brick", 24,
                  {0.0, 0.3, 0.5, 1.5}}),

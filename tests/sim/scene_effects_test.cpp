@@ -336,6 +336,17 @@ TEST(RoomEffects, DaylightBrighterThanTheProjector) {
     const auto [dimExcess, dimWall] = excess(dim);
     EXPECT_GT(brightWall, dimWall + 60);
     EXPECT_LT(brightExcess, 0.6 * dimExcess);
+    // A sensor saturates only where the light exceeds full scale for the
+    // exposure set: the room's light does not clip the projected green (a
+    // clipped band is flat-topped and its halfway crossing moves).
+    for (const char* ambient : {"ambient=1", "ambient=2", "ambient=4"}) {
+        const Scenario room = makeScenario("still", small(ambient));
+        const cv::Mat lit = room.rig.render(green, room.wallPoses[0], 1);
+        double peak = 0;
+        cv::minMaxLoc(lit.reshape(1), nullptr, &peak);
+        EXPECT_LT(peak, 250) << ambient;
+        EXPECT_GT(excess(room).first, 20) << ambient;
+    }
 }
 
 TEST(GeometryKnobs, PairAndCalibrationFollowTheKnobs) {

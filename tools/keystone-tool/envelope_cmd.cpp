@@ -157,6 +157,7 @@ void writeText(const std::filesystem::path& path, const std::string& text) {
 int runEnvelope(int argc, char** argv) {
     std::string out = "envelope-out";
     bool quick = false;
+    std::string only, effects, scenario = "hold";
     int frames = 0, jobs = 1;
     for (int i = 1; i < argc; ++i) {
         const std::string arg = argv[i];
@@ -168,8 +169,12 @@ int runEnvelope(int argc, char** argv) {
         else if (arg == "--quick") quick = true;
         else if (arg == "--frames") frames = std::stoi(value());
         else if (arg == "--jobs") jobs = std::stoi(value());
+        else if (arg == "--only") only = value();
+        else if (arg == "--effects") effects = value();
+        else if (arg == "--scenario") scenario = value();
         else if (arg == "--help" || arg == "-h") {
-            std::printf("usage: keystone-tool envelope [--out DIR] [--quick] [--frames N] [--jobs N]\n");
+            std::printf("usage: keystone-tool envelope [--out DIR] [--quick] [--frames N] [--jobs N] [--only TEXT]\n"
+                        "                             [--effects SPEC [--scenario NAME]]\n");
             return 0;
         } else throw std::invalid_argument("unknown argument '" + arg + "'");
     }
@@ -177,7 +182,16 @@ int runEnvelope(int argc, char** argv) {
     if (frames < 10 || frames > 10000) throw std::invalid_argument("--frames: must be 10..10000");
     if (jobs < 1 || jobs > 64) throw std::invalid_argument("--jobs: must be 1..64");
 
-    const std::vector<sim::EnvelopeCell> cells = sim::envelopeCells(quick);
+    std::vector<sim::EnvelopeCell> cells = sim::envelopeCells(quick);
+    // --effects: one cell of the caller's, instead of the sweep's.
+    if (!effects.empty()) cells = {{"custom", effects, scenario, effects, true}};
+    // --only: the cells whose label or effects contain TEXT.
+    if (!only.empty()) {
+        std::erase_if(cells, [&](const sim::EnvelopeCell& c) {
+            return c.label.find(only) == std::string::npos && c.effects.find(only) == std::string::npos;
+        });
+        if (cells.empty()) throw std::invalid_argument("--only: no cell's label or effects contain '" + only + "'");
+    }
     std::vector<sim::EnvelopeResult> results(cells.size());
     std::atomic<size_t> next{0};
     std::mutex print;

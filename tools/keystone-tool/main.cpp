@@ -18,7 +18,7 @@ const Command kCommands[] = {
     {"sim", keystone::tool::runSim, "sim --scenario NAME --out DIR [--size WxH] [--frames N] [--noise S] [--seed N] [--effects LIST]"},
     {"demo", keystone::tool::runDemo, "demo [--out DIR] [--scenario NAME] [--frames N]: closed loop on the simulated rig"},
     {"evaluate", keystone::tool::runEvaluate, "evaluate --scene DIR --trace FILE [--skip N] [--per-frame]: a trace against the scene's truth.jsonl"},
-    {"envelope", keystone::tool::runEnvelope, "envelope [--out DIR] [--quick] [--frames N] [--jobs N]: the operating-envelope sweep (table and picture)"},
+    {"envelope", keystone::tool::runEnvelope, "envelope [--out DIR] [--quick] [--frames N] [--jobs N] [--only TEXT] [--effects SPEC [--scenario NAME]]: the operating-envelope sweep (table and picture)"},
     {"detect-checkerboard", keystone::tool::runDetectCheckerboard, "detect-checkerboard IMAGE --inner COLSxROWS [--json] [--draw OUT.png]"},
     {"calibrate-camera", keystone::tool::runCalibrateCamera, "calibrate-camera IMAGE... --inner COLSxROWS --square METRES --out FILE.yml [--json]"},
     {"warp", keystone::tool::runWarp, "warp --in IMG (--homography h0,...,h8 --size WxH | --map MAP.yml) [--renderer gl|cpu] (--out OUT.png | --bench N [--json])"},

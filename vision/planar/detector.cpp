@@ -191,6 +191,23 @@ std::optional<Detection> detectGreenFrame(const cv::Mat& edges, const cv::Mat& d
     return c.front();
 }
 
+std::vector<GreenLine> detectGreenLines(const cv::Mat& edges, double scale, const DetectorConfig& cfg) {
+    std::vector<cv::Vec4i> segments;
+    const double minLen = cfg.minSideFraction * std::min(edges.cols, edges.rows) * 0.5;
+    cv::HoughLinesP(edges, segments, 1, std::numbers::pi / 180, cfg.houghThreshold, minLen, 4);
+    std::vector<GreenLine> out;
+    for (const Line& l : mergeSegments(segments, cfg.maxLines)) {
+        // Map coordinates x_m = (x + 0.5) scale - 0.5 (pixel centres):
+        // n . x_m = rho becomes n . x = (rho - (0.5 scale - 0.5) (n_x + n_y)) / scale.
+        GreenLine g;
+        g.n = l.n;
+        g.rho = (l.rho - (0.5 * scale - 0.5) * (l.n.x() + l.n.y())) / scale;
+        g.support = l.support;
+        out.push_back(g);
+    }
+    return out;
+}
+
 std::vector<Detection> detectGreenFrameCandidates(const cv::Mat& edges, const cv::Mat& dilated, const cv::Mat& chroma,
                                                   double scale, const DetectorConfig& cfg, int maxCandidates) {
     std::vector<cv::Vec4i> segments;

@@ -48,4 +48,18 @@ std::optional<Detection> detectGreenFrame(const cv::Mat& edges, const cv::Mat& d
 std::vector<Detection> detectGreenFrameCandidates(const cv::Mat& edges, const cv::Mat& dilated, const cv::Mat& chroma,
                                                   double scale, const DetectorConfig& config, int maxCandidates);
 
+// A straight edge of green the detector found: n . x = rho in distorted
+// camera pixels (full resolution), n a unit normal; `support` is the length
+// of the Hough segments behind it, edge-map px.
+struct GreenLine {
+    Eigen::Vector2d n = Eigen::Vector2d::UnitX();
+    double rho = 0;
+    double support = 0;
+};
+
+// The merged Hough lines of the edge map, best supported first (at most
+// config.maxLines): what the quadrangle search works on, for the caller's
+// hypotheses when no quadrangle is found (a corner off the camera's view).
+std::vector<GreenLine> detectGreenLines(const cv::Mat& edges, double scale, const DetectorConfig& config);
+
 }  // namespace keystone::vision

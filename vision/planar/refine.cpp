@@ -45,32 +45,37 @@ EdgeRefiner::EdgeRefiner(const ProCamPair& pair, RefineConfig config) : pair_(pa
         }
     }
     for (int v = 0; v < 256; ++v) linear_[v] = static_cast<float>(std::pow(v / 255.0, config.gamma));
+    for (int v = 0; v <= kFine; ++v) linearFine_[v] = static_cast<float>(std::pow(static_cast<double>(v) / kFine, config.gamma));
     const size_t n4 = samples_.size();
     for (auto* v : {&observations_, &kept_}) v->reserve(n4);
+    albedoChecks_.reserve(n4);
+    observedSamples_.reserve(n4);
     points_.reserve(n4);
     for (auto* v : {&residual_, &absResidual_, &sorted_}) v->reserve(n4);
     inView_.assign(4, 0);
     found_.assign(n4, 2);
     const size_t longest = static_cast<size_t>(2 * profileHalf(config, std::max(config.searchPx, config.finalSearchPx)) + 1);
-    profile_.reserve(longest);
-    albedo_.reserve(longest);
+    for (auto* v : {&profile_, &albedo_, &luma_, &nonGreen_}) v->reserve(longest);
 }
 
-Eigen::Vector2d EdgeRefiner::sample(const cv::Mat& bgr, double x, double y) const {
-    // Bilinear over the four neighbours, each taken to linear light first.
+Eigen::Vector4d EdgeRefiner::sample(const cv::Mat& bgr, double x, double y) const {
+    // Bilinear over the four neighbours, each taken to linear light first
+    // (the luma terms stay encoded: they are linear in the decoded values).
     const int x0 = static_cast<int>(std::floor(x)), y0 = static_cast<int>(std::floor(y));
-    if (x0 < 0 || y0 < 0 || x0 + 1 >= bgr.cols || y0 + 1 >= bgr.rows) return {NAN, NAN};
+    if (x0 < 0 || y0 < 0 || x0 + 1 >= bgr.cols || y0 + 1 >= bgr.rows) return Eigen::Vector4d::Constant(NAN);
     const double fx = x - x0, fy = y - y0;
     auto at = [&](int xx, int yy) {
         const uint8_t* p = bgr.ptr<uint8_t>(yy) + 3 * xx;
         const double rb = 0.5 * (linear_[p[0]] + linear_[p[2]]);
-        return Eigen::Vector2d(linear_[p[1]] - rb, rb);
+        const double nonGreen = (0.299 / 255) * p[2] + (0.114 / 255) * p[0];
+        return Eigen::Vector4d(linear_[p[1]] - rb, rb, nonGreen + (0.587 / 255) * p[1], nonGreen);
     };
     return (1 - fy) * ((1 - fx) * at(x0, y0) + fx * at(x0 + 1, y0)) +
            fy * ((1 - fx) * at(x0, y0 + 1) + fx * at(x0 + 1, y0 + 1));
 }
 
-bool EdgeRefiner::observeRidge(double bandPx, int half, double searchPx, double* crossing, int* line) const {
+bool EdgeRefiner::observeRidge(double bandPx, int half, double searchPx, double* crossing, int* line,
+                               AlbedoCheck* albedo) const {
     // Offsets along the outward normal from the predicted outer edge: index
     // k is at (k - half) kStep px; the band is predicted over [-bandPx, 0].
     const int last = 2 * half;
@@ -113,7 +118,7 @@ bool EdgeRefiner::observeRidge(double bandPx, int half, double searchPx, double*
         for (int k = ka; k <= kb; ++k) albedoOut += albedo_[static_cast<size_t>(k)];
         albedoOut /= (kb - ka + 1);
     }
-    if (std::abs(albedoBand - albedoOut) > config_.maxAlbedoChange * std::max(albedoBand, albedoOut)) return false;
+    *albedo = {albedoBand, albedoOut, hi - outside};
     // Each flank at half the height above its own base.
     auto flank = [&](double base, int dir) {
         const double mid = 0.5 * (hi + base);
@@ -144,6 +149,8 @@ bool EdgeRefiner::observeRidge(double bandPx, int half, double searchPx, double*
 
 int EdgeRefiner::observe(const cv::Mat& bgr, const PlaneState& state, double searchPx) {
     observations_.clear();
+    albedoChecks_.clear();
+    observedSamples_.clear();
     std::fill(inView_.begin(), inView_.end(), 0);
     std::fill(found_.begin(), found_.end(), uint8_t{2});
     const Eigen::Matrix3d H = planeInducedHomography(pair_, state.toPlane());
@@ -151,8 +158,7 @@ int EdgeRefiner::observe(const cv::Mat& bgr, const PlaneState& state, double sea
     const double plateau = kPlateau;
     const int halfThin = profileHalf(config_, searchPx);
     const int halfStep = static_cast<int>(std::ceil((searchPx + plateau) / kStep));
-    profile_.resize(static_cast<size_t>(2 * halfThin + 1));
-    albedo_.resize(static_cast<size_t>(2 * halfThin + 1));
+    for (auto* v : {&profile_, &albedo_, &luma_, &nonGreen_}) v->resize(static_cast<size_t>(2 * halfThin + 1));
     for (size_t s = 0; s < samples_.size(); ++s) {
         const auto& [xp, outward] = samples_[s];
         const Eigen::Vector2d c0 = cam.distort(applyHomography(H, xp));
@@ -169,10 +175,12 @@ int EdgeRefiner::observe(const cv::Mat& bgr, const PlaneState& state, double sea
         bool inside = true;
         for (int k = -half; k <= half && inside; ++k) {
             const Eigen::Vector2d q = c0 + (k * kStep) * normal;
-            const Eigen::Vector2d v = sample(bgr, q.x(), q.y());
+            const Eigen::Vector4d v = sample(bgr, q.x(), q.y());
             if (std::isnan(v.x())) inside = false;
             profile_[static_cast<size_t>(k + half)] = v.x();
             albedo_[static_cast<size_t>(k + half)] = v.y();
+            luma_[static_cast<size_t>(k + half)] = v.z();
+            nonGreen_[static_cast<size_t>(k + half)] = v.w();
         }
         if (!inside) continue;
         ++inView_[static_cast<size_t>(sampleSide_[s])];
@@ -180,26 +188,54 @@ int EdgeRefiner::observe(const cv::Mat& bgr, const PlaneState& state, double sea
         if (thin) {
             double crossing = 0;
             int line = 0;
-            if (!observeRidge(bandPx, half, searchPx, &crossing, &line)) continue;
+            AlbedoCheck albedo;
+            if (!observeRidge(bandPx, half, searchPx, &crossing, &line, &albedo)) continue;
             const Eigen::Vector2d edge = c0 + (crossing * kStep) * normal;
             observations_.push_back({cam.undistort(edge), sampleSide_[s], 2 * sampleSide_[s] + line});
+            albedoChecks_.push_back(albedo);
+            observedSamples_.push_back(static_cast<int>(s));
             found_[s] = 1;
             continue;
         }
         // Steepest drop from inside (green) to outside (wall) within the
         // search range.
-        int best = -1;
-        double bestDrop = 0;
         const int range = static_cast<int>(std::ceil(searchPx / kStep));
-        for (int k = half - range; k <= half + range; ++k) {
-            const double drop = profile_[static_cast<size_t>(k - 1)] - profile_[static_cast<size_t>(k + 1)];
-            if (drop > bestDrop) {
-                bestDrop = drop;
-                best = k;
+        const auto steepest = [&] {
+            int at = -1;
+            double bestDrop = 0;
+            for (int k = half - range; k <= half + range; ++k) {
+                const double drop = profile_[static_cast<size_t>(k - 1)] - profile_[static_cast<size_t>(k + 1)];
+                if (drop > bestDrop) {
+                    bestDrop = drop;
+                    at = k;
+                }
             }
-        }
+            return at;
+        };
+        int best = steepest();
         if (best < 0) continue;
         const int reach = static_cast<int>(plateau / kStep);
+        if (lumaEdges_) {
+            // Chroma subsampled: the green excess is as blurred as the
+            // chroma, the luma is not. Across the edge only the projector's
+            // green changes, so Y' = 0.299 R' + 0.114 B' (the wall's, taken
+            // beyond the edge) + 0.587 G': G' from the luma, at full
+            // resolution.
+            const int ka = std::min(2 * half, best + 1), kb = std::min(2 * half, best + reach);
+            double wallNonGreen = 0, wallRb = 0;
+            for (int k = ka; k <= kb; ++k) {
+                wallNonGreen += nonGreen_[static_cast<size_t>(k)];
+                wallRb += albedo_[static_cast<size_t>(k)];
+            }
+            wallNonGreen /= (kb - ka + 1);
+            wallRb /= (kb - ka + 1);
+            for (int k = 0; k <= 2 * half; ++k) {
+                const double g = std::clamp((luma_[static_cast<size_t>(k)] - wallNonGreen) / 0.587, 0.0, 1.0);
+                profile_[static_cast<size_t>(k)] = encodedToLinear(g) - wallRb;
+            }
+            best = steepest();
+            if (best < 0) continue;
+        }
         double hi = -1e9, lo = 1e9;
         for (int k = std::max(0, best - reach); k <= best; ++k) hi = std::max(hi, profile_[static_cast<size_t>(k)]);
         for (int k = best; k <= std::min(2 * half, best + reach); ++k) lo = std::min(lo, profile_[static_cast<size_t>(k)]);
@@ -232,7 +268,6 @@ int EdgeRefiner::observe(const cv::Mat& bgr, const PlaneState& state, double sea
             albedoOut += albedo_[static_cast<size_t>(k)];
         albedoIn /= std::max(1, nIn);
         albedoOut /= std::max(1, nOut);
-        if (std::abs(albedoIn - albedoOut) > config_.maxAlbedoChange * std::max(albedoIn, albedoOut)) continue;
         // Halfway crossing nearest the steepest point, linearly interpolated.
         const double mid = 0.5 * (hi + lo);
         double crossing = NAN;
@@ -249,9 +284,50 @@ int EdgeRefiner::observe(const cv::Mat& bgr, const PlaneState& state, double sea
         if (std::isnan(crossing)) continue;
         const Eigen::Vector2d edge = c0 + (crossing * kStep) * normal;
         observations_.push_back({cam.undistort(edge), sampleSide_[s], 2 * sampleSide_[s]});
+        albedoChecks_.push_back({albedoIn, albedoOut, hi - lo});
+        observedSamples_.push_back(static_cast<int>(s));
         found_[s] = 1;
     }
+    rejectAlbedoChanges();
     return static_cast<int>(observations_.size());
+}
+
+void EdgeRefiner::rejectAlbedoChanges() {
+    // The frame lights G only, so R + B under the band is the wall's albedo
+    // as outside it; a change across the edge (a door casing, a picture
+    // frame, a green poster) marks a point whose edge is not the
+    // projector's alone. A camera that subsamples its chroma (MJPEG and
+    // NV12 4:2:0, YUYV 4:2:2) mixes the band's colour with the wall's
+    // around it: decoded R and B under the band carry part of its luma, in
+    // proportion to the band's own contrast against the wall. That leak is
+    // the camera's (its chroma filter and tone curve, not the wall's), the
+    // same fraction of the green step along every side, whatever the
+    // exposure; it is measured as the median ratio over the frame's points
+    // and taken out before the albedo is compared. Without chroma
+    // subsampling the ratio is about zero and the test is the plain one.
+    const size_t n = observations_.size();
+    double leak = 0;
+    if (n >= static_cast<size_t>(config_.pointsPerSide / 2)) {
+        sorted_.resize(n);
+        for (size_t i = 0; i < n; ++i) {
+            const AlbedoCheck& a = albedoChecks_[i];
+            sorted_[i] = a.greenStep > 0 ? (a.band - a.outside) / a.greenStep : 0.0;
+        }
+        std::nth_element(sorted_.begin(), sorted_.begin() + static_cast<std::ptrdiff_t>(n / 2), sorted_.end());
+        leak = std::clamp(sorted_[n / 2], -config_.maxChromaLeak, config_.maxChromaLeak);
+    }
+    lastChromaLeak_ = leak;
+    size_t kept = 0;
+    for (size_t i = 0; i < n; ++i) {
+        const AlbedoCheck& a = albedoChecks_[i];
+        const double band = a.band - leak * a.greenStep;
+        if (std::abs(band - a.outside) > config_.maxAlbedoChange * std::max(band, a.outside)) {
+            found_[static_cast<size_t>(observedSamples_[i])] = 0;
+            continue;
+        }
+        observations_[kept++] = observations_[i];
+    }
+    observations_.resize(kept);
 }
 
 void EdgeRefiner::countGaps(RefineResult* result) const {
@@ -395,7 +471,14 @@ RefineResult EdgeRefiner::refine(const cv::Mat& bgr, const PlaneState& initial) 
     RefineResult result;
     result.state = initial;
     PlaneState s = initial;
-    if (observe(bgr, s, config_.searchPx) < 12 || !fit(&s, config_.iterations)) return result;
+    const bool haveFirst = observe(bgr, s, config_.searchPx) >= 12;
+    // The chroma leak is the camera's: followed over frames, it says whether
+    // the next frames' edges are located in the luma.
+    if (haveFirst) {
+        chromaLeakFilter_ += 0.3 * (lastChromaLeak_ - chromaLeakFilter_);
+        lumaEdges_ = std::abs(chromaLeakFilter_) > config_.lumaEdgeLeak;
+    }
+    if (!haveFirst || !fit(&s, config_.iterations)) return result;
     if (observe(bgr, s, config_.finalSearchPx) < 12) return result;
     countGaps(&result);
     rejectOffLine();
@@ -440,12 +523,16 @@ RefineResult EdgeRefiner::refine(const cv::Mat& bgr, const PlaneState& initial) 
         coverage[static_cast<size_t>(inViewSides++)] = static_cast<double>(result.sideInliers[side]) / inView_[side];
         if (result.sideInliers[side] >= perSide / 4) ++result.sidesSeen;
     }
-    std::sort(coverage.begin(), coverage.begin() + inViewSides, std::greater<>());
+    // Descending (four at most: an insertion sort).
+    for (int i = 1; i < inViewSides; ++i)
+        for (int j = i; j > 0 && coverage[static_cast<size_t>(j)] > coverage[static_cast<size_t>(j - 1)]; --j)
+            std::swap(coverage[static_cast<size_t>(j)], coverage[static_cast<size_t>(j - 1)]);
     result.minSideFraction = inViewSides ? coverage[static_cast<size_t>(std::min(inViewSides, 3) - 1)] : 0.0;
     result.points = static_cast<int>(observations_.size());
     result.rmsPx = result.inliers ? std::sqrt(sum / result.inliers) : 0;
     result.fraction = static_cast<double>(result.inliers) / static_cast<double>(samples_.size());
     result.state = s;
+    result.chromaLeak = lastChromaLeak_;
     result.ok = true;
     return result;
 }

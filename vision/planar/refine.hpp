@@ -48,10 +48,15 @@ struct RefineConfig {
     double finalSearchPx = 2.0;  // second pass, around the first pass's fit
     double minStep = 0.05;       // linear-light green excess step an edge needs (0..1)
     // Of R+B across the edge, relative: a green object (R+B near nothing
-    // under it) fails by far. MJPEG's 4:2:0 chroma and 8x8 blocks spread
-    // the content's R+B over the band by up to half, which this limit does
-    // not pass; 0.6 would, at a cost on textured walls (README).
+    // under it) fails by far. Chroma subsampling (MJPEG, NV12, YUYV) leaks
+    // part of the band's contrast into R+B under it; that leak, a fraction
+    // of the green step, is measured over the frame's points and taken out
+    // first, up to `maxChromaLeak`.
     double maxAlbedoChange = 0.25;
+    double maxChromaLeak = 0.3;
+    // Above this leak (followed over frames) the wide band's edges are
+    // located in the luma, which chroma subsampling leaves sharp.
+    double lumaEdgeLeak = 0.03;
     double maxPlateauVariation = 0.3;  // of the step, on either side of the edge
     double gamma = 2.2;          // camera transfer curve
     double huberPx = 0.4;
@@ -78,6 +83,9 @@ struct RefineResult {
     // colour fields under a short rolling-shutter exposure (green only in
     // bands of rows) make several on the left and right sides.
     std::array<int, 4> sideGaps{};
+    // The camera's chroma leak the albedo test took out (R+B under the
+    // band per unit of green step; about 0 without chroma subsampling).
+    double chromaLeak = 0;
 };
 
 class EdgeRefiner {
@@ -87,6 +95,11 @@ public:
     RefineResult refine(const cv::Mat& bgr, const PlaneState& initial);
 
 private:
+    // R+B (linear) under the band and outside it, and the green step
+    // between them, for the albedo test.
+    struct AlbedoCheck {
+        double band = 0, outside = 0, greenStep = 0;
+    };
     struct Observation {
         Eigen::Vector2d point;  // undistorted camera pixels
         int side;
@@ -103,13 +116,22 @@ private:
     void residuals(const PlaneState& s);
     // Thin-band point: returns false where no clean ridge of the predicted
     // width is found.
-    bool observeRidge(double bandPx, int half, double searchPx, double* crossing, int* line) const;
+    bool observeRidge(double bandPx, int half, double searchPx, double* crossing, int* line, AlbedoCheck* albedo) const;
+    // Drops the points whose R+B changes across the edge more than the
+    // camera's chroma leak explains.
+    void rejectAlbedoChanges();
     // Drops the points that do not lie on a straight line with the rest of
     // their side.
     void rejectOffLine();
     // Linear-light (green excess, (R + B) / 2) at a sub-pixel position,
     // NaN outside the image.
-    Eigen::Vector2d sample(const cv::Mat& bgr, double x, double y) const;
+    // Also the encoded luma Y' and its part 0.299 R' + 0.114 B' (0..1).
+    Eigen::Vector4d sample(const cv::Mat& bgr, double x, double y) const;
+    double encodedToLinear(double v) const {
+        const double u = v * kFine;
+        const int k = std::min(kFine - 1, static_cast<int>(u));
+        return linearFine_[k] + (u - k) * (linearFine_[k + 1] - linearFine_[k]);
+    }
 
     ProCamPair pair_;
     RefineConfig config_;
@@ -119,9 +141,19 @@ private:
     std::vector<std::pair<Eigen::Vector2d, Eigen::Vector2d>> samples_;  // projector point, outward normal
     std::vector<int> sampleSide_;
     std::vector<Observation> observations_, kept_;
+    std::vector<AlbedoCheck> albedoChecks_;  // per observation, until the albedo test
+    std::vector<int> observedSamples_;       // per observation, until the albedo test: its sample
+    double lastChromaLeak_ = 0;
     std::vector<Eigen::Vector2d> points_;
     std::vector<double> profile_;
     std::vector<double> albedo_;
+    std::vector<double> luma_, nonGreen_;  // encoded Y' and 0.299 R' + 0.114 B' along the profile
+    // The chroma leak followed over frames, and whether edges are located
+    // in the luma (chroma subsampled).
+    double chromaLeakFilter_ = 0;
+    bool lumaEdges_ = false;
+    static constexpr int kFine = 1024;
+    float linearFine_[kFine + 1];
     std::vector<double> residual_, absResidual_, sorted_;
     std::vector<int> inView_;  // per side: samples whose profile was inside the image
     std::vector<uint8_t> found_;  // per sample, last pass: 0 in view, no band; 1 band found; 2 out of view

@@ -93,6 +93,16 @@ std::optional<PlaneState> PlanarTracker::search(const cv::Mat& bgr) {
         const RefineResult refined = refiner_.refine(bgr, PlaneState::fromPlane(region.plane));
         if (verified(refined)) return refined.state;
     }
+    // No quadrangle verified: a side of the frame may be off the camera's
+    // view. Three sides and the calibration fix the plane; the refinement
+    // then checks the sides in view, as for a full quadrangle.
+    if (config_.threeSideSearch) {
+        for (const PlaneState& hypothesis :
+             threeSideHypotheses(pair_, detectGreenLines(edges_.edges(), edges_.scale(), detector), config_.partial)) {
+            const RefineResult refined = refiner_.refine(bgr, hypothesis);
+            if (verified(refined)) return refined.state;
+        }
+    }
     return std::nullopt;
 }
 

@@ -10,6 +10,7 @@
 #include "vision/camera.hpp"
 #include "vision/planar/detector.hpp"
 #include "vision/planar/green_edges.hpp"
+#include "vision/planar/partial_frame.hpp"
 #include "vision/planar/particle_filter.hpp"
 #include "vision/planar/refine.hpp"
 #include "vision/planar/smoothing.hpp"
@@ -49,6 +50,10 @@ struct TrackerConfig {
     double lockRmsPx = 0.5;
     double trackSideFraction = 0.25;
     int lockCandidates = 4;  // detector quadrangles verified per searching frame
+    // Without a verified quadrangle, plane hypotheses from three sides
+    // (vision/planar/partial_frame.hpp), verified the same way.
+    bool threeSideSearch = true;
+    PartialFrameConfig partial;
     // Move the particle cloud onto each frame's refined plane (off only to
     // check that the tests notice a filter that does not follow).
     bool shiftFilterOntoRefinement = true;
