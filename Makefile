@@ -22,7 +22,10 @@ build: configure
 
 # deb: the packages vm.boot_systemd installs (a no-op while the sources are
 # those of the packages in DEB_DIR).
-test: build deb
+# vm.boot_systemd installs the packages of make deb where they are (make
+# test-vm builds them first) and skips without them: building them would
+# compile the tree a second time inside make test.
+test: build
 	cd $(BUILD_DIR) && KEYSTONE_DEB_DIR=$(abspath $(DEB_DIR)) ctest --output-on-failure -j$(JOBS) --timeout 600
 
 # The qemu guests alone (tests/vm): real kernel drivers, the systemd boot.
@@ -71,11 +74,11 @@ test-arm64 test-armhf: test-%: deps
 # Left out there (ARM_CI_EXCLUDE), for CI's time: the simulator-effect gates
 # and envelope cases of the tracker, the socket burst tests, the closed loop
 # through the whole daemon (the tracker's own ClosedLoop stays), the surface
-# mode, the brute-force rectangle check and two of the three calibration
+# mode, the live calibration, the brute-force rectangle check and two of the three calibration
 # cases (the accuracy one stays). All run natively in make test and under
 # qemu in the full make test-arm64.
 ARM_CI_LABELS ?= ^(test_vision|test_planar|test_daemon)$$
-ARM_CI_EXCLUDE ?= ^(Effects/EffectGates|EffectGates|PlanarEnvelope|Widths/ThinFrame|LoopDiscipline|ControlSocket|DaemonClosedLoop|DaemonSurfaceMode)\.|^DaemonTest\.AClientThatNeverReads|^LargestInscribedRectangle\.RandomConvex|^ProCamCalibration\.(DetectsCard|OnePose)
+ARM_CI_EXCLUDE ?= ^(Effects/EffectGates|EffectGates|PlanarEnvelope|Widths/ThinFrame|LoopDiscipline|ControlSocket|DaemonClosedLoop|DaemonSurface[A-Za-z]*|DaemonLiveCalibration)\.|^DaemonTest\.AClientThatNeverReads|^LargestInscribedRectangle\.RandomConvex|^ProCamCalibration\.(DetectsCard|OnePose)
 test-arm64-ci: ARM_CTEST_FLAGS = -L '$(ARM_CI_LABELS)' -E '$(ARM_CI_EXCLUDE)'
 test-arm64-ci: test-arm64
 
