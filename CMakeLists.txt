@@ -52,10 +52,7 @@ endif()
 target_include_directories(keystone_options INTERFACE ${PROJECT_SOURCE_DIR})
 # The one version string (--version, the status reply); project() above is
 # its only source, NEWS and debian/changelog follow it (cli.version checks).
-# A generated header rather than a compile definition, so that a new version
-# recompiles only the four files that print it.
-configure_file(cmake/version.hpp.in ${PROJECT_BINARY_DIR}/generated/keystone_version.hpp @ONLY)
-target_include_directories(keystone_options INTERFACE ${PROJECT_BINARY_DIR}/generated)
+target_compile_definitions(keystone_options INTERFACE KEYSTONE_VERSION="${PROJECT_VERSION}")
 
 if(KEYSTONE_BUILD_TESTS)
   enable_testing()

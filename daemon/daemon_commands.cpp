@@ -9,7 +9,6 @@
 #include "daemon/trace.hpp"
 #include "drivers/files.hpp"
 #include "drivers/replay_source.hpp"
-#include "keystone_version.hpp"
 
 namespace keystone::daemon {
 

@@ -17,7 +17,6 @@
 #include "drivers/camera_list.hpp"
 #ifdef KEYSTONE_HAVE_KMS
 #include "drivers/kms_device.hpp"
-#include "keystone_version.hpp"
 #endif
 
 namespace {

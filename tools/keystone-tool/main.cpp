@@ -5,7 +5,6 @@
 #include <string>
 
 #include "tools/keystone-tool/commands.hpp"
-#include "keystone_version.hpp"
 
 namespace {
 

@@ -23,8 +23,6 @@
 #include <string>
 #include <vector>
 
-#include "keystone_version.hpp"
-
 namespace {
 
 using nlohmann::json;
