@@ -251,12 +251,17 @@ CheckerboardDetection detectOnce(const cv::Mat& image, cv::Size inner, const Che
     std::nth_element(sp.begin(), sp.begin() + static_cast<ptrdiff_t>(sp.size() / 2), sp.end());
     const double medianSpacing = sp[sp.size() / 2];
     const detail::Envelope envelope = detail::shadingEnvelope(ws.half, medianSpacing, ws);
-    // The window: half the distance to the nearest grid neighbour up to
-    // 9 px (a defocused corner's blur reaches that far on small squares),
-    // 0.3 x beyond that (sharp photographs), at most 12 px.
+    // The window: 0.3 x the distance to the nearest grid neighbour, at most
+    // 12 px. On a board of small squares (median spacing under 20 px: a
+    // dense board projected on a curtain) a defocused corner's blur reaches
+    // further, and the window is half the spacing up to 9 px; a board of
+    // large squares (photographs of printed boards) keeps the narrow window,
+    // which sharp corners need.
+    const bool smallSquares = medianSpacing < 20.0;
     const auto window = [&](double s) {
-        return options.refineHalfWindow > 0 ? std::min(options.refineHalfWindow, 31)
-                                            : std::clamp(static_cast<int>(std::lround(std::max(0.3 * s, std::min(0.5 * s, 9.0)))), 2, 12);
+        if (options.refineHalfWindow > 0) return std::min(options.refineHalfWindow, 31);
+        const double w = smallSquares ? std::max(0.3 * s, std::min(0.5 * s, 9.0)) : 0.3 * s;
+        return std::clamp(static_cast<int>(std::lround(w)), 2, 12);
     };
     const auto refine = [&](double s, cv::Point2d& q) {
         return detail::refineCorner(smooth, envelope, window(s), q, ws.patch);
