@@ -121,8 +121,20 @@ step "tracks again after the unplug"
 # 5. The watchdog: stopped with SIGSTOP, keystoned stops pinging; systemd
 # kills it after WatchdogSec and starts it again after RestartSec.
 pid=$(unit MainPID)
-# (systemctl shows them as "30s", "2s")
-seconds() { unit "$1" | sed -n 's/^\([0-9][0-9]*\)s$/\1/p'; }
+# (systemctl shows them as time spans: "30s", "2s", "1min", "1min 30s";
+# empty where a part is finer than a second)
+seconds() {
+    unit "$1" | awk '{
+        t = 0
+        for (i = 1; i <= NF; i++) {
+            if ($i ~ /^[0-9]+h$/) t += substr($i, 1, length($i) - 1) * 3600
+            else if ($i ~ /^[0-9]+min$/) t += substr($i, 1, length($i) - 3) * 60
+            else if ($i ~ /^[0-9]+s$/) t += substr($i, 1, length($i) - 1)
+            else exit
+        }
+        if (NF) print t
+    }'
+}
 wd=$(seconds WatchdogUSec)
 rs=$(seconds RestartUSec)
 [ -n "$wd" ] && [ -n "$rs" ] || fail "WatchdogSec '$(unit WatchdogUSec)', RestartSec '$(unit RestartUSec)': not whole seconds"
