@@ -109,6 +109,9 @@ private:
     void loadSurfaceMap();
     // Sets what surface mode shows on `out`; false when it shows nothing.
     bool surfaceFrame(ProjectorFrame& out);
+    // Fills `out` to show `image` as it is (a calibration pattern: no
+    // pre-warp, no green frame), counting a new image as new content.
+    void showUnwarped(const cv::Mat& image, ProjectorFrame& out);
     void showSurfacePattern();
     void surfaceStatus(nlohmann::json& j) const;
     std::optional<nlohmann::json> surfaceCommand(const Request& request, RequestContext& context);

@@ -139,16 +139,7 @@ void Daemon::liveFrame(const drivers::Frame& frame) {
 
 bool Daemon::liveOutput(ProjectorFrame& out) {
     if (!live_ || live_->solving || !live_->procam) return false;
-    const cv::Mat& image = live_->procam->pattern();
-    if (image.data != shownContent_.data) {
-        shownContent_ = image;
-        ++contentVersion_;
-    }
-    out.content = image;
-    out.contentVersion = contentVersion_;
-    out.prewarp = Eigen::Matrix3d::Identity();
-    out.projectorSize = image.size();
-    out.greenFramePx = 0;
+    showUnwarped(live_->procam->pattern(), out);
     out.map.reset();
     return true;
 }

@@ -131,21 +131,24 @@ void Daemon::showSecondOutput(const cv::Mat& content, uint64_t contentVersion) {
     surface_.second->show(f);
 }
 
+void Daemon::showUnwarped(const cv::Mat& image, ProjectorFrame& out) {
+    if (image.data != shownContent_.data) {
+        shownContent_ = image;
+        ++contentVersion_;
+    }
+    out.content = image;
+    out.contentVersion = contentVersion_;
+    out.prewarp = Eigen::Matrix3d::Identity();
+    out.projectorSize = image.size();
+    out.greenFramePx = 0;
+}
+
 bool Daemon::surfaceFrame(ProjectorFrame& out) {
     showSecondOutput(out.content, out.contentVersion);
     if (surface_.pattern) {
         // The board fills the projector image as it is, nothing warped (or
         // black while the second projector shows it).
-        const cv::Mat& image = surface_.lit == 0 ? surface_.pattern->image : surface_.dark;
-        if (image.data != shownContent_.data) {
-            shownContent_ = image;
-            ++contentVersion_;
-        }
-        out.content = image;
-        out.contentVersion = contentVersion_;
-        out.prewarp = Eigen::Matrix3d::Identity();
-        out.projectorSize = image.size();
-        out.greenFramePx = 0;
+        showUnwarped(surface_.lit == 0 ? surface_.pattern->image : surface_.dark, out);
         return true;
     }
     if (!surface_.mode || !surface_.map) return false;
