@@ -346,21 +346,12 @@ std::optional<ProCamCalibration> calibrateProCam(const CameraModel& camera, cons
     // spread (1.4826 x median), and at least 3 px.
     Eigen::Matrix<double, 3, 4> G = estimateProjectionMatrix(X, x);
     for (int round = 0; round < 3; ++round) {
-        std::vector<double> err(X.size());
-        for (size_t i = 0; i < X.size(); ++i) {
-            const Eigen::Vector3d p = G * X[i].homogeneous();
-            err[i] = (p.head<2>() / p.z() - x[i]).norm();
-        }
-        std::vector<double> sorted = err;
-        std::nth_element(sorted.begin(), sorted.begin() + static_cast<long>(sorted.size() / 2), sorted.end());
-        const double cut = std::max(3.0, 4 * 1.4826 * sorted[sorted.size() / 2]);
         std::vector<Eigen::Vector3d> X2;
         std::vector<Eigen::Vector2d> x2;
-        for (size_t i = 0; i < X.size(); ++i)
-            if (err[i] <= cut) {
-                X2.push_back(X[i]);
-                x2.push_back(x[i]);
-            }
+        for (const size_t i : robustInliers(G, X, x)) {
+            X2.push_back(X[i]);
+            x2.push_back(x[i]);
+        }
         if (X2.size() == X.size() || X2.size() < 6) break;
         X.swap(X2);
         x.swap(x2);

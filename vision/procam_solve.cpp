@@ -193,17 +193,7 @@ std::optional<ProCamSolution> solveProCam(const CameraModel& camera, const Cross
     Eigen::Matrix<double, 3, 4> G = estimateProjectionMatrix(X, x);
     int outliers = 0;
     for (int round = 0; round < 3; ++round) {
-        std::vector<double> err(X.size());
-        for (size_t i = 0; i < X.size(); ++i) {
-            const Eigen::Vector3d p = G * X[i].homogeneous();
-            err[i] = (p.head<2>() / p.z() - x[i]).norm();
-        }
-        std::vector<double> sorted = err;
-        std::nth_element(sorted.begin(), sorted.begin() + static_cast<long>(sorted.size() / 2), sorted.end());
-        const double cut = std::max(3.0, 4 * 1.4826 * sorted[sorted.size() / 2]);
-        std::vector<size_t> keep;
-        for (size_t i = 0; i < X.size(); ++i)
-            if (err[i] <= cut) keep.push_back(i);
+        const std::vector<size_t> keep = robustInliers(G, X, x);
         if (keep.size() == X.size() || keep.size() < 12) break;
         outliers += static_cast<int>(X.size() - keep.size());
         std::vector<Fitted> f2;

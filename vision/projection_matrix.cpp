@@ -2,6 +2,7 @@
 
 #include <Eigen/Dense>
 #include <Eigen/SVD>
+#include <algorithm>
 #include <cmath>
 #include <stdexcept>
 
@@ -110,6 +111,24 @@ double reprojectionRms(const Eigen::Matrix<double, 3, 4>& G, std::span<const Eig
         sum += (p.head<2>() / p.z() - x[i]).squaredNorm();
     }
     return std::sqrt(sum / static_cast<double>(X.size()));
+}
+
+std::vector<size_t> robustInliers(const Eigen::Matrix<double, 3, 4>& G, std::span<const Eigen::Vector3d> X,
+                                  std::span<const Eigen::Vector2d> x) {
+    if (X.size() != x.size()) throw std::invalid_argument("robustInliers: sizes differ");
+    if (X.empty()) return {};
+    std::vector<double> err(X.size());
+    for (size_t i = 0; i < X.size(); ++i) {
+        const Eigen::Vector3d p = G * X[i].homogeneous();
+        err[i] = (p.head<2>() / p.z() - x[i]).norm();
+    }
+    std::vector<double> sorted = err;
+    std::nth_element(sorted.begin(), sorted.begin() + static_cast<long>(sorted.size() / 2), sorted.end());
+    const double cut = std::max(3.0, 4 * 1.4826 * sorted[sorted.size() / 2]);
+    std::vector<size_t> keep;
+    for (size_t i = 0; i < X.size(); ++i)
+        if (err[i] <= cut) keep.push_back(i);
+    return keep;
 }
 
 }  // namespace keystone::vision

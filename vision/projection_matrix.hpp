@@ -4,6 +4,7 @@
 
 #include <Eigen/Core>
 #include <span>
+#include <vector>
 
 namespace keystone::vision {
 
@@ -26,5 +27,11 @@ ProjectionDecomposition decomposeProjectionMatrix(const Eigen::Matrix<double, 3,
 // Root-mean-square reprojection error of G over the correspondences, pixels.
 double reprojectionRms(const Eigen::Matrix<double, 3, 4>& G, std::span<const Eigen::Vector3d> X,
                        std::span<const Eigen::Vector2d> x);
+
+// The correspondences G fits robustly: the indices whose reprojection error
+// is within 4 times the robust spread (1.4826 x the median error), and at
+// least 3 px (a misidentified cross lands tens of pixels away).
+std::vector<size_t> robustInliers(const Eigen::Matrix<double, 3, 4>& G, std::span<const Eigen::Vector3d> X,
+                                  std::span<const Eigen::Vector2d> x);
 
 }  // namespace keystone::vision
