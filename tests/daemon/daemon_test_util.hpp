@@ -71,6 +71,9 @@ private:
     std::string buffer_;
 };
 
+// A file's whole content; empty when it cannot be read.
+std::string readAll(const std::string& path);
+
 double monotonicSeconds();
 // How much longer than a native Release build the daemon may take: 4 under
 // the ARM builds' instruction-set emulator (KEYSTONE_EMULATED), times 4 in

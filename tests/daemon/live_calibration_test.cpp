@@ -25,6 +25,7 @@ namespace keystone::daemon {
 namespace {
 
 using nlohmann::json;
+using testing::readAll;
 using testing::Client;
 using testing::DaemonProcess;
 using testing::TempDir;
@@ -40,13 +41,6 @@ std::string writeConfig(const std::string& dir) {
                            "[content]\npattern = \"checkerboard\"\nwidth = 640\nheight = 360\n"
                            "[calibration]\nsettle_frames = 0\n";
     return path;
-}
-
-std::string readAll(const std::string& path) {
-    std::ifstream in(path);
-    std::stringstream s;
-    s << in.rdbuf();
-    return s.str();
 }
 
 int runCtl(const std::string& socket, const std::string& args, std::string* out) {

@@ -19,6 +19,7 @@ namespace {
 
 namespace fs = std::filesystem;
 using nlohmann::json;
+using testing::readAll;
 using testing::Client;
 using testing::DaemonProcess;
 using testing::TempDir;
@@ -26,13 +27,6 @@ using testing::deadline;
 using testing::monotonicSeconds;
 
 const std::string kSimConf = KEYSTONE_SOURCE_DIR "/config/sim.conf";
-
-std::string readAll(const std::string& path) {
-    std::ifstream in(path);
-    std::stringstream s;
-    s << in.rdbuf();
-    return s.str();
-}
 
 std::string contains(const std::string& text, const std::string& part) {
     return text.find(part) != std::string::npos ? std::string() : "'" + part + "' not in: " + text;

@@ -24,6 +24,7 @@ namespace {
 
 namespace fs = std::filesystem;
 using nlohmann::json;
+using testing::readAll;
 using testing::Client;
 using testing::DaemonProcess;
 using testing::TempDir;
@@ -42,13 +43,6 @@ std::string writeConfig(const std::string& dir, const std::string& surfaceTable,
                            "[surface]\ninner = \"10x6\"\n"
                         << surfaceTable;
     return path;
-}
-
-std::string readAll(const std::string& path) {
-    std::ifstream in(path);
-    std::stringstream s;
-    s << in.rdbuf();
-    return s.str();
 }
 
 bool has(const std::string& text, const std::string& part) { return text.find(part) != std::string::npos; }

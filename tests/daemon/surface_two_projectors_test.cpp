@@ -36,6 +36,7 @@ namespace keystone::daemon {
 namespace {
 
 using nlohmann::json;
+using testing::readAll;
 using testing::Client;
 using testing::DaemonProcess;
 using testing::TempDir;
@@ -47,13 +48,6 @@ using testing::patience;
 // fit inside one projector's coverage, and the union would add nothing.
 const cv::Size kProjector(854, 480), kContent(960, 360), kInner(12, 7);
 const double kAspect = static_cast<double>(kContent.width) / kContent.height;
-
-std::string readAll(const std::string& path) {
-    std::ifstream in(path);
-    std::stringstream s;
-    s << in.rdbuf();
-    return s.str();
-}
 
 uint64_t framesProcessed(Client& c) { return c.request({{"cmd", "status"}}).value("frames_processed", 0ull); }
 
