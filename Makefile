@@ -1,7 +1,10 @@
 # The README's commands. Each one installs what is missing and builds first,
 # so that on a fresh Debian 12 machine `make demo` or `make test` alone works.
-BUILD_DIR ?= build
 BUILD_TYPE ?= Release
+# One build dir per build type, so that `make test BUILD_TYPE=Asan` tests a
+# sanitized build and not an existing Release one in build/: build for
+# Release, build-asan, build-debug, build-relwithdebinfo for the others.
+BUILD_DIR ?= $(if $(filter Release,$(BUILD_TYPE)),build,build-$(shell echo '$(BUILD_TYPE)' | tr A-Z a-z))
 JOBS ?= $(shell nproc)
 CMAKE_FLAGS ?=
 

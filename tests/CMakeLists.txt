@@ -60,14 +60,18 @@ keystone_test_suite(test_planar_alloc planar_alloc keystone_sim keystone_vision)
 # The mutation check: the accuracy cases run with a part of the tracker
 # broken (tests/planar/tracker_test.cpp, applyMutation) and must fail, so a
 # suite that no longer notices the refinement, the filter or the smoothing
-# fails here.
+# fails here. Each passes only when GoogleTest reports the failure of the
+# gate that catches its mutation (the expression it prints), not on any
+# non-zero exit: a crash, a sanitizer report or an unknown mutation name
+# (exit 0) fails the check.
 if(TARGET test_planar)
-  foreach(mutation_case "refine-off:Scenes/PlanarTracking.MeetsTheGates/5"
-                        "filter-frozen:ParticleFilter.FloatAndFixedConvergeToTheTruth"
-                        "smoothing-off:Scenes/PlanarTracking.MeetsTheGates/0")
-    string(REPLACE ":" ";" parts ${mutation_case})
+  foreach(mutation_case "refine-off|Scenes/PlanarTracking.MeetsTheGates/5|\\(mean\\(f\\.cornerErrors\\)\\) < \\(gates\\.cornerMean\\)"
+                        "filter-frozen|ParticleFilter.FloatAndFixedConvergeToTheTruth|\\(ks::cornerErrorPx\\(pair, f\\.toPlane\\(\\), truth\\)\\) < \\(1\\.0\\)"
+                        "smoothing-off|Scenes/PlanarTracking.MeetsTheGates/0|\\(f\\.jitterShown\\) < \\(0\\.5 \\* f\\.jitterRaw\\)")
+    string(REPLACE "|" ";" parts "${mutation_case}")
     list(GET parts 0 mutation)
     list(GET parts 1 filter)
+    list(GET parts 2 gate)
     set(mutation_env KEYSTONE_TRACKER_MUTATION=${mutation})
     set(mutation_timeout 300)
     if(CMAKE_CROSSCOMPILING_EMULATOR)
@@ -77,7 +81,8 @@ if(TARGET test_planar)
       set(mutation_timeout 1200)
     endif()
     add_test(NAME planar.mutation.${mutation} COMMAND test_planar --gtest_filter=${filter})
-    set_tests_properties(planar.mutation.${mutation} PROPERTIES WILL_FAIL TRUE
+    set_tests_properties(planar.mutation.${mutation} PROPERTIES PASS_REGULAR_EXPRESSION "Expected: ${gate}"
+      FAIL_REGULAR_EXPRESSION "==ERROR: ;: runtime error: "
       ENVIRONMENT "${mutation_env}" TIMEOUT ${mutation_timeout} LABELS mutation)
   endforeach()
 endif()

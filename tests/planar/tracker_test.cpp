@@ -48,7 +48,7 @@ double quadMotion(const kv::Quad2& a, const kv::Quad2& b) {
 // The mutation check (tests/CMakeLists.txt, planar.mutation.*): with
 // KEYSTONE_TRACKER_MUTATION set, a part of the tracker is broken through its
 // configuration and the accuracy cases must fail. An unknown name exits 0,
-// which the mutation tests (WILL_FAIL) count as a failure of the check.
+// which the mutation tests count as a failure of the check.
 // (The frozen filter is checked on ParticleFilter.FloatAndFixedConverge-
 // ToTheTruth: these 45-frame scenes did not notice it.)
 void applyMutation(kv::TrackerConfig* cfg) {
