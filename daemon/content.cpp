@@ -72,8 +72,11 @@ cv::Mat renderPattern(const std::string& name, int width, int height) {
     return img;
 }
 
-Content::Content(const ContentSpec& spec, int width, int height) : spec_(spec), size_(width, height) {
+Content::Content(const ContentSpec& spec, int width, int height, int captureFd) : spec_(spec), size_(width, height) {
     switch (spec.kind) {
+        case ContentKind::Capture:
+            capture_ = std::make_unique<CaptureInput>(captureFd, spec.value, size_);
+            return;
         case ContentKind::Pattern:
             if (!isPatternName(spec.value))
                 throw std::runtime_error("unknown pattern '" + spec.value + "' (" + patternList() + ")");
@@ -97,7 +100,15 @@ Content::Content(const ContentSpec& spec, int width, int height) : spec_(spec), 
     }
 }
 
+nlohmann::json contentJson(const Content& c, const std::string& name, int width, int height) {
+    nlohmann::json j = {{"kind", toString(c.spec().kind)}, {"value", c.spec().value}, {"size", {width, height}}};
+    if (!name.empty()) j["name"] = name;
+    if (c.capture()) j["capture"] = c.capture()->status();
+    return j;
+}
+
 const cv::Mat& Content::frame() {
+    if (capture_) return capture_->frame();
     if (video_) {
         cv::Mat next;
         if (video_->next(&next)) still_ = std::move(next);

@@ -11,6 +11,7 @@
 #include <string>
 #include <thread>
 
+#include "daemon/capture_input.hpp"
 #include "daemon/protocol.hpp"
 
 namespace keystone::daemon {
@@ -53,8 +54,10 @@ public:
     // Opens the content: renders the pattern, reads and scales the image,
     // opens the video. Throws std::runtime_error naming the file on failure,
     // so a bad `content` command leaves the current content in place.
-    // Opening a file blocks: the daemon does it on its worker.
-    Content(const ContentSpec& spec, int width, int height);
+    // Opening a file blocks: the daemon does it on its worker. A capture
+    // device is `captureFd` (taken over), or the path spec.value when it is
+    // -1.
+    Content(const ContentSpec& spec, int width, int height, int captureFd = -1);
 
     const ContentSpec& spec() const { return spec_; }
     // The file it was opened from has been renamed to `path`.
@@ -63,12 +66,20 @@ public:
     // on by the frame decoded ahead, when one is ready, else shows its last
     // frame again; it starts over at its end.
     const cv::Mat& frame();
+    // The live input, for capture content; nullptr otherwise. Its fd is
+    // watched on the daemon's loop, which hands it the device's events.
+    CaptureInput* capture() const { return capture_.get(); }
 
 private:
     ContentSpec spec_;
     cv::Size size_;
     cv::Mat still_;
     std::unique_ptr<VideoDecoder> video_;
+    std::unique_ptr<CaptureInput> capture_;
 };
+
+// status's and the content reply's "content": kind, value, size, the
+// client's name for a passed file, and the capture's figures.
+nlohmann::json contentJson(const Content& c, const std::string& name, int width, int height);
 
 }  // namespace keystone::daemon

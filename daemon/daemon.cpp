@@ -74,6 +74,7 @@ const char* toString(State s) {
         case State::Tracking: return "tracking";
         case State::Paused: return "paused";
         case State::Surface: return "surface";
+        case State::NoCamera: return "no_camera";
     }
     return "?";
 }
@@ -145,7 +146,7 @@ void Daemon::openCamera(const std::function<std::unique_ptr<drivers::FrameSource
 void Daemon::openSource() {
     sim_ = nullptr;
     if (options_.sourceFactory) {
-        source_ = options_.sourceFactory();
+        openCamera(options_.sourceFactory);
         return;
     }
     switch (config_.camera) {
@@ -312,9 +313,13 @@ void Daemon::loadState() {
             if (kind == "pattern") spec.kind = ContentKind::Pattern;
             else if (kind == "image") spec.kind = ContentKind::Image;
             else if (kind == "video") spec.kind = ContentKind::Video;
+            else if (kind == "capture") spec.kind = ContentKind::Capture;
             else throw std::runtime_error("content.kind: unknown '" + kind + "'");
             if (it->contains("name")) contentName_ = it->at("name").get<std::string>();
             try {
+                if (spec.kind == ContentKind::Capture)
+                    throw std::runtime_error("the capture device " + spec.value +
+                                             " is not opened again (its descriptor was a client's)");
                 content_ = std::make_unique<Content>(spec, config_.contentWidth, config_.contentHeight);
             } catch (const std::exception& e) {
                 logLine(std::string("saved content unusable, keeping the configured one: ") + e.what());
@@ -411,6 +416,7 @@ void Daemon::startPacing() {
             ready_ = true;
             notify("READY=1");
         }
+        setState(State::NoCamera);
         reopen_ = loop_.addTimer(loop_.now() + reopenDelayMs_ * 1000, [this](uint64_t) { onReopen(); });
         return;
     }
@@ -503,6 +509,8 @@ void Daemon::onReadable(uint32_t revents) {
 void Daemon::sourceLost(const std::string& why) {
     logLine(why + "; reopening");
     sourceProblem_ = why;
+    cameraLost_ = true;
+    setState(State::NoCamera);
     // The io source is running this callback: only stop it here, the reopen
     // timer tears it down.
     io_.disable();
@@ -513,9 +521,14 @@ void Daemon::sourceLost(const std::string& why) {
 void Daemon::onReopen() {
     io_.reset();
     source_.reset();
+    cameraLost_ = false;
     openSource();
     if (source_) {
         logLine("camera back: " + source_->describe());
+        // The wall may have moved while the camera was away: the tracker
+        // searches afresh (the last correction stays on the projector).
+        if (tracker_) tracker_->reset();
+        setState(paused_ ? State::Paused : surfaceActive() ? State::Surface : State::Searching);
         startPacing();
         publishStatus();
         return;
@@ -616,6 +629,7 @@ void Daemon::onSecond() {
 }
 
 void Daemon::setState(State s) {
+    if (cameraAway()) s = State::NoCamera;
     if (s == state_) return;
     state_ = s;
     nlohmann::json event = {{"event", "state"}, {"state", toString(s)}, {"frame", framesProcessed_}};
@@ -631,7 +645,7 @@ void Daemon::publishStatus() {
     char fps[32];
     std::snprintf(fps, sizeof fps, "%.1f", frameRate_);
     std::string s = "STATUS=";
-    if (!source_) s += "waiting for camera: " + sourceProblem_;
+    if (cameraAway()) s += "waiting for camera: " + sourceProblem_;
     else if (sourceEnded_) s += std::string(toString(state_)) + ", source ended";
     else s += std::string(toString(state_)) + ", " + fps + " fps, " + std::to_string(framesProcessed_) + " frames";
     if (!pair_) s += ", uncalibrated";
@@ -700,6 +714,7 @@ void Daemon::reload() {
                     }
                     content_ = made;
                     contentName_.clear();
+                    watchContent();
                     saveState();
                 };
             },

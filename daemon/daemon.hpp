@@ -32,7 +32,10 @@ namespace keystone::daemon {
 // What the daemon is doing, as in the trace's "state".
 // Surface: the stored surface map drives the output (or a surface
 // calibration projects its board); the tracker does not run.
-enum class State { Searching, Tracking, Paused, Surface };
+// NoCamera: the camera is not there (unplugged, or not yet plugged in); the
+// socket keeps serving and the camera is opened again when it appears, the
+// state then going back to what the frames say.
+enum class State { Searching, Tracking, Paused, Surface, NoCamera };
 const char* toString(State s);
 
 struct DaemonOptions {
@@ -91,7 +94,9 @@ private:
     // Arms the tick for the next deadline after a frame (or a failed one).
     void scheduleTick();
     void onSecond();
+    // Sets the state, except while the camera is away: then NoCamera stays.
     void setState(State s);
+    bool cameraAway() const { return !source_ || cameraLost_; }
     void publishStatus();
 
     // Commands. A reply now, or nullopt: the work went to the worker and
@@ -104,6 +109,12 @@ private:
     std::optional<nlohmann::json> startRecording(const Request& request, RequestContext& context);
     void stopRecording(const std::string& why);
     std::string clientPath(const std::string& path) const;
+    // Live content from a capture device (daemon/capture_commands.cpp).
+    std::optional<nlohmann::json> setCapture(const ContentSpec& spec, std::shared_ptr<drivers::UniqueFd> fd,
+                                             const std::string& name, uint64_t client);
+    // Watches the capture device of content_, if it has one; called
+    // whenever content_ changes (the old content's watch goes with it).
+    void watchContent();
     // Surface mode (daemon/surface_commands.cpp).
     bool surfaceActive() const { return surface_.mode || surface_.pattern != nullptr; }
     void loadSurfaceMap();
@@ -159,10 +170,12 @@ private:
     Source io_;       // a pollable source's fd
     Source reopen_;   // retries a lost camera
     Source second_;   // per-second figures
+    Source contentIo_;  // the capture device of live content
     uint64_t periodUsec_ = 33333;
     uint64_t deadlineUsec_ = 0;
     uint64_t reopenDelayMs_ = 250;
     bool sourceEnded_ = false;
+    bool cameraLost_ = false;  // source_ hung up; dropped at the next reopen
     std::string sourceProblem_;
     std::string calibrationProblem_;
     std::string frameSizeProblem_;

@@ -19,12 +19,6 @@ constexpr size_t kMaxContentBytes = size_t{512} << 20;
 // Recorded frames queued on the worker before the next ones are dropped.
 constexpr size_t kRecordFramesInFlight = 3;
 
-nlohmann::json contentJson(const Content& c, const std::string& name, int width, int height) {
-    nlohmann::json j = {{"kind", toString(c.spec().kind)}, {"value", c.spec().value}, {"size", {width, height}}};
-    if (!name.empty()) j["name"] = name;
-    return j;
-}
-
 nlohmann::json busy() {
     return errorReply(errc::kBusy, "the daemon's file worker is full; try again shortly");
 }
@@ -91,7 +85,7 @@ nlohmann::json Daemon::status() const {
         {"frames_dropped", framesDropped_},
         {"ms", lastMs_},
         {"paused", paused_},
-        {"source", source_ ? source_->describe() : std::string("none")},
+        {"source", cameraAway() ? std::string("none") : source_->describe()},
         {"display", display_->describe()},
         {"content", contentJson(*content_, contentName_, config_.contentWidth, config_.contentHeight)},
         {"calibrated", pair_.has_value()},
@@ -102,7 +96,7 @@ nlohmann::json Daemon::status() const {
         {"record_frames_dropped", recordDropped_ + (recorder_ ? recorder_->dropped() : 0)},
         {"worker_jobs", worker_ ? worker_->pending() : 0},
     };
-    if (source_ && !source_->report().is_null()) j["camera"] = source_->report();
+    if (!cameraAway() && !source_->report().is_null()) j["camera"] = source_->report();
     if (!sourceProblem_.empty()) j["source_error"] = sourceProblem_;
     if (sourceEnded_) j["source_ended"] = true;
     if (!calibrationProblem_.empty()) j["calibration_error"] = calibrationProblem_;
@@ -129,8 +123,10 @@ nlohmann::json Daemon::status() const {
 std::optional<nlohmann::json> Daemon::clientTarget(const Request& request, RequestContext& context, bool directory,
                                                    std::shared_ptr<drivers::UniqueFd>* fd, std::string* path) const {
     if (request.passedFd) {
-        const std::string problem =
-            directory ? checkPassedDirectory(context.fd.get(), context.peer) : checkPassedFile(context.fd.get());
+        const std::string problem = directory ? checkPassedDirectory(context.fd.get(), context.peer)
+                                    : request.content.kind == ContentKind::Capture && request.command == Command::Content
+                                        ? checkPassedDevice(context.fd.get())
+                                        : checkPassedFile(context.fd.get());
         if (!problem.empty()) return errorReply(errc::kPermissionDenied, problem);
         *fd = std::make_shared<drivers::UniqueFd>(std::move(context.fd));
         return std::nullopt;
@@ -150,6 +146,7 @@ std::optional<nlohmann::json> Daemon::setContent(const Request& request, Request
     if (request.content.kind == ContentKind::Pattern) {
         try {
             content_ = std::make_shared<Content>(request.content, width, height);
+            watchContent();
         } catch (const std::exception& e) {
             return errorReply(errc::kFailed, e.what());
         }
@@ -160,6 +157,8 @@ std::optional<nlohmann::json> Daemon::setContent(const Request& request, Request
     std::shared_ptr<drivers::UniqueFd> fd;
     std::string path;
     if (auto refusal = clientTarget(request, context, false, &fd, &path)) return refusal;
+    if (request.content.kind == ContentKind::Capture)
+        return setCapture(request.content, fd, fd ? request.content.value : path, context.client);
     ContentSpec spec = request.content;
     const std::string name = fd ? request.content.value : std::string();
     // A passed file is copied into the state directory: the daemon shows
@@ -197,6 +196,7 @@ std::optional<nlohmann::json> Daemon::setContent(const Request& request, Request
             std::shared_ptr<Content> old = std::move(content_);
             content_ = made;
             contentName_ = name;
+            watchContent();
             saveState();
             server_->reply(client, okReply({{"content", contentJson(*content_, contentName_, width, height)}}));
             // A video's decoder thread is joined off the loop.

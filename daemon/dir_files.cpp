@@ -112,6 +112,16 @@ std::string checkPassedFile(int fd) {
     return {};
 }
 
+std::string checkPassedDevice(int fd) {
+    struct stat st {};
+    if (::fstat(fd, &st) != 0) return std::string("cannot stat the descriptor: ") + std::strerror(errno);
+    if (!S_ISCHR(st.st_mode)) return "the descriptor is not a character device";
+    const int flags = ::fcntl(fd, F_GETFL);
+    if (flags < 0 || (flags & O_PATH) || (flags & O_ACCMODE) != O_RDWR)
+        return "the descriptor is not open for reading and writing";
+    return {};
+}
+
 std::string checkPassedDirectory(int fd, const PeerCredentials& peer) {
     struct stat st {};
     if (::fstat(fd, &st) != 0) return std::string("cannot stat the descriptor: ") + std::strerror(errno);

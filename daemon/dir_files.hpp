@@ -39,6 +39,9 @@ std::string readAll(int fd, size_t maxBytes, const std::string& label);
 // carries no write right of its own, the daemon writes with its own). An
 // empty string when fine, else the reason.
 std::string checkPassedFile(int fd);
+// The same for a capture device: a character device open for reading and
+// writing (V4L2 streaming maps its buffers read-write); empty when it is.
+std::string checkPassedDevice(int fd);
 std::string checkPassedDirectory(int fd, const PeerCredentials& peer);
 
 }  // namespace keystone::daemon

@@ -103,6 +103,7 @@ const char* toString(ContentKind k) {
         case ContentKind::Pattern: return "pattern";
         case ContentKind::Image: return "image";
         case ContentKind::Video: return "video";
+        case ContentKind::Capture: return "capture";
     }
     return "?";
 }
@@ -192,16 +193,16 @@ ParseResult parseRequest(std::string_view line) {
             if (auto e = onlyKeys(j, cmd, {})) return *e;
             break;
         case Command::Content: {
-            if (auto e = onlyKeys(j, cmd, {"pattern", "image", "video", "fd"})) return *e;
+            if (auto e = onlyKeys(j, cmd, {"pattern", "image", "video", "capture", "fd"})) return *e;
             if (auto e = passedFd(j, &request.passedFd)) return *e;
             int given = 0;
-            for (const auto kind : {ContentKind::Pattern, ContentKind::Image, ContentKind::Video}) {
+            for (const auto kind : {ContentKind::Pattern, ContentKind::Image, ContentKind::Video, ContentKind::Capture}) {
                 if (!j.contains(toString(kind))) continue;
                 ++given;
                 request.content.kind = kind;
                 if (auto e = nonEmptyString(j, toString(kind), &request.content.value)) return *e;
             }
-            if (given != 1) return bad("'content' takes exactly one of 'pattern', 'image', 'video'");
+            if (given != 1) return bad("'content' takes exactly one of 'pattern', 'image', 'video', 'capture'");
             if (request.passedFd && request.content.kind == ContentKind::Pattern)
                 return bad("'content' 'pattern' does not take 'fd'");
             break;

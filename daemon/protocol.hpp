@@ -21,12 +21,13 @@ const char* toString(Command c);
 // daemon's own user and the configured control group may send them.
 bool isMutating(Command c);
 
-enum class ContentKind { Pattern, Image, Video };
+// Capture: a V4L2 capture device's live frames (daemon/capture_input.hpp).
+enum class ContentKind { Pattern, Image, Video, Capture };
 const char* toString(ContentKind k);
 
 struct ContentSpec {
     ContentKind kind = ContentKind::Pattern;
-    std::string value;  // pattern name or file path
+    std::string value;  // pattern name, file path or capture device
 
     bool operator==(const ContentSpec&) const = default;
 };

@@ -55,10 +55,19 @@ void V4l2Source::fail(const char* what, int err) const {
 
 V4l2Source::V4l2Source(const V4l2Options& options) : device_(options.device), generation_(++gOpenings) {
     // Non-blocking: DQBUF answers EAGAIN instead of stalling the loop.
-    fd_.reset(::open(device_.c_str(), O_RDWR | O_NONBLOCK | O_CLOEXEC));
-    if (!fd_) fail("open", errno);
+    if (options.fd >= 0) {
+        fd_.reset(options.fd);
+        const int flags = ::fcntl(fd_.get(), F_GETFL);
+        if (flags < 0 || ::fcntl(fd_.get(), F_SETFL, flags | O_NONBLOCK) < 0) fail("set O_NONBLOCK on", errno);
+    } else {
+        fd_.reset(::open(device_.c_str(), O_RDWR | O_NONBLOCK | O_CLOEXEC));
+        if (!fd_) fail("open", errno);
+    }
     v4l2_capability cap{};
-    if (xioctl(fd_.get(), VIDIOC_QUERYCAP, &cap) < 0) fail("query capabilities of", errno);
+    if (xioctl(fd_.get(), VIDIOC_QUERYCAP, &cap) < 0) {
+        if (errno == ENOTTY) throw std::runtime_error(device_ + ": not a V4L2 device (VIDIOC_QUERYCAP: ENOTTY)");
+        fail("query capabilities of", errno);
+    }
     const uint32_t caps = (cap.capabilities & V4L2_CAP_DEVICE_CAPS) ? cap.device_caps : cap.capabilities;
     if (!(caps & V4L2_CAP_VIDEO_CAPTURE)) throw std::runtime_error(device_ + ": not a video capture device");
     if (!(caps & V4L2_CAP_STREAMING)) throw std::runtime_error(device_ + ": does not support streaming I/O");
@@ -70,11 +79,19 @@ V4l2Source::V4l2Source(const V4l2Options& options) : device_(options.device), ge
 
 void V4l2Source::negotiate(const V4l2Options& options) {
     const std::vector<uint32_t> wanted = v4l2Formats(options.pixelFormat);
+    uint32_t width = static_cast<uint32_t>(options.width), height = static_cast<uint32_t>(options.height);
+    if (width == 0 || height == 0) {
+        v4l2_format now{};
+        now.type = V4L2_BUF_TYPE_VIDEO_CAPTURE;
+        if (xioctl(fd_.get(), VIDIOC_G_FMT, &now) < 0) fail("get the format of", errno);
+        width = now.fmt.pix.width;
+        height = now.fmt.pix.height;
+    }
     for (const uint32_t f : wanted) {
         v4l2_format fmt{};
         fmt.type = V4L2_BUF_TYPE_VIDEO_CAPTURE;
-        fmt.fmt.pix.width = static_cast<uint32_t>(options.width);
-        fmt.fmt.pix.height = static_cast<uint32_t>(options.height);
+        fmt.fmt.pix.width = width;
+        fmt.fmt.pix.height = height;
         fmt.fmt.pix.pixelformat = f;
         fmt.fmt.pix.field = V4L2_FIELD_NONE;
         if (xioctl(fd_.get(), VIDIOC_S_FMT, &fmt) < 0) fail("set the format of", errno);

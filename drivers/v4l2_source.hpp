@@ -18,6 +18,12 @@ namespace keystone::drivers {
 
 struct V4l2Options {
     std::string device = "/dev/video0";
+    // An open descriptor of the device to use instead of opening `device`
+    // (which then only names it): the source takes it over and closes it.
+    // A client's capture device reaches the daemon this way.
+    int fd = -1;
+    // 0 x 0: the size the device is set to now (an HDMI input's, which its
+    // timings decide).
     int width = 640;
     int height = 480;
     double frameRate = 30;

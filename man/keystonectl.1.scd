@@ -46,10 +46,12 @@ user to it to let them control the daemon.
 # COMMANDS
 
 *status*
-	The daemon's version, state (*searching*, *tracking* or *paused*), frame
-	rate, frames processed and dropped, the camera and display in use, the
-	content, whether a calibration is loaded, and when tracking the wall's
-	plane and the pre-warp homography.
+	The daemon's version, state (*searching*, *tracking*, *paused*,
+	*surface*, or *no_camera* while the camera is unplugged or not there
+	yet), frame rate, frames processed and dropped, the camera and display
+	in use, the content (for a capture device its frames, and why it was
+	lost if it was), whether a calibration is loaded, and when tracking the
+	wall's plane and the pre-warp homography.
 
 *pause*, *resume*
 	Hold the current correction on the projector, or track again.
@@ -62,6 +64,16 @@ user to it to let them control the daemon.
 
 *content image* _PATH_, *content video* _PATH_
 	Show an image or a video file, read by the daemon.
+
+*content capture* _DEVICE_
+	Show what a V4L2 capture device receives (an HDMI-to-CSI bridge or a USB
+	HDMI grabber: another machine's output, corrected like any content),
+	live, at the size the device is set to, fitted to the content size.
+	keystonectl opens _DEVICE_ read-write with your rights and passes it to
+	the daemon, so you need access to it (the *video* group); a file that is
+	not a V4L2 capture device is refused with the reason. When the device
+	goes away (unplugged), the last frame stays on the projector and
+	*status* says it was lost; choose content again to go on.
 
 *snapshot* _DIR_
 	Save the current camera frame and projector output as _camera.png_ and

@@ -31,8 +31,11 @@ control socket, signals and the systemd watchdog. It is started by
 READY=1 to systemd once the first camera frame is processed.
 
 Its states are *searching* (no green frame found yet), *tracking* (the wall's
-plane is known and the pre-warp follows it) and *paused* (the last good
-correction stays on the projector). *keystonectl*(1) queries and changes
+plane is known and the pre-warp follows it), *paused* (the last good
+correction stays on the projector), *surface* (the stored surface map drives
+the output) and *no_camera* (the camera is unplugged or not there yet: the
+socket keeps serving, the camera is opened again with back-off, and the
+state goes back to searching, or paused, when it returns). *keystonectl*(1) queries and changes
 them.
 
 # OPTIONS

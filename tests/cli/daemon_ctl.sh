@@ -47,6 +47,21 @@ ctl content pattern zebra 2>/dev/null
 ctl content image /nonexistent.png 2>"$tmp/err"
 [ $? -eq 1 ] || fail "missing image should exit 1"
 grep -q "/nonexistent.png" "$tmp/err" || fail "error does not name the file: $(cat "$tmp/err")"
+# A capture device that is none: refused, naming it and why; the content
+# shown stays the grid.
+ctl content capture /nonexistent-video 2>"$tmp/err"
+[ $? -eq 1 ] || fail "a missing capture device should exit 1"
+grep -q "Failed to open /nonexistent-video: No such file or directory" "$tmp/err" ||
+    fail "missing device: $(cat "$tmp/err")"
+ctl content capture /dev/null 2>"$tmp/err"
+[ $? -eq 1 ] || fail "/dev/null as a capture device should exit 1"
+grep -q "/dev/null: not a V4L2 device" "$tmp/err" || fail "/dev/null: $(cat "$tmp/err")"
+: >"$tmp/plain"
+ctl content capture "$tmp/plain" 2>"$tmp/err"
+[ $? -eq 1 ] || fail "a plain file as a capture device should exit 1"
+grep -q "not a character device" "$tmp/err" || fail "plain file: $(cat "$tmp/err")"
+ctl --json status | grep -q '"content":{"kind":"pattern","size":\[[0-9]*,[0-9]*\],"value":"grid"}' ||
+    fail "a refused capture changed the content: $(ctl --json status)"
 ctl snapshot "$tmp/snap" >/dev/null || fail "snapshot failed"
 [ -s "$tmp/snap/camera.png" ] && [ -s "$tmp/snap/output.png" ] || fail "snapshot files missing"
 ctl subscribe --count 1 --json | grep -q '"subscribed":true' || fail "subscribe did not confirm"

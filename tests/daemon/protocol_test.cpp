@@ -31,6 +31,13 @@ TEST(Protocol, Arguments) {
     EXPECT_EQ(c.content.value, "/tmp/a.png");
     EXPECT_EQ(ok(parseRequest(R"({"cmd":"content","pattern":"grid"})")).content.kind, ContentKind::Pattern);
     EXPECT_EQ(ok(parseRequest(R"({"cmd":"content","video":"v.mp4"})")).content.kind, ContentKind::Video);
+    const auto& capture = ok(parseRequest(R"({"cmd":"content","capture":"/dev/video2","fd":true})"));
+    EXPECT_EQ(capture.content.kind, ContentKind::Capture);
+    EXPECT_EQ(capture.content.value, "/dev/video2");
+    EXPECT_TRUE(capture.passedFd);
+    EXPECT_EQ(errorCode(parseRequest(R"({"cmd":"content","capture":"/dev/video2","image":"a.png"})")),
+              errc::kBadRequest);
+    EXPECT_EQ(errorCode(parseRequest(R"({"cmd":"content","capture":""})")), errc::kBadRequest);
     EXPECT_EQ(ok(parseRequest(R"({"cmd":"snapshot","dir":"/tmp/s"})")).dir, "/tmp/s");
     const auto& start = ok(parseRequest(R"({"cmd":"record","action":"start","dir":"rec"})"));
     EXPECT_TRUE(start.recordStart);

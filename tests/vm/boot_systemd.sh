@@ -12,9 +12,13 @@
 #   3. the correction it holds, paused, is what virtio-gpu scans out: the
 #      host takes a screendump (qemu monitor) and compares it with the
 #      content pre-warped by the reported `prewarp` (screen_check: outline
-#      within 1 px, interior PSNR >= 40 dB, the green frame);
+#      within 1 px, interior PSNR >= 40 dB, the green frame); then the same
+#      with live content from a second vivid capture device (`content
+#      capture`, its colour bars against a frame grabbed before);
 #   4. vivid unbound (unplugged) and removed: the socket answers, status
-#      says the camera is gone, and keystoned tracks again when it is back;
+#      says the camera is gone (state no_camera) and the capture content
+#      lost, and keystoned tracks again when the camera is back; then
+#      systemd-analyze security on the booted system against offline;
 #   5. SIGSTOP: systemd's watchdog kills keystoned after WatchdogSec and
 #      restarts it; it tracks again;
 #   6. the service stopped, the socket stays; a client's connection starts
@@ -66,8 +70,9 @@ projector=$(sed -n 's/^projector_width: *\([0-9]*\)$/\1/p' "$share/calibration.y
 monitor=$tmp/monitor.sock
 (
     while :; do
-        if [ -e "$share/dump-request" ] && [ ! -e "$share/screen.done" ]; then
-            /usr/bin/python3 - "$monitor" "$tmp/screen.png" <<'EOF'
+        for n in "" -capture; do
+            if [ -e "$share/dump-request$n" ] && [ ! -e "$share/screen$n.done" ]; then
+                /usr/bin/python3 - "$monitor" "$tmp/screen$n.png" <<'EOF'
 import socket, sys, time
 s = socket.socket(socket.AF_UNIX)
 s.connect(sys.argv[1])
@@ -83,8 +88,9 @@ until_prompt()
 s.sendall(("screendump %s -f png\n" % sys.argv[2]).encode())
 until_prompt()
 EOF
-            cp "$tmp/screen.png" "$share/screen.png" 2>/dev/null && echo taken >"$share/screen.done"
-        fi
+                cp "$tmp/screen$n.png" "$share/screen$n.png" 2>/dev/null && echo taken >"$share/screen$n.done"
+            fi
+        done
         sleep 0.2
     done
 ) &
@@ -95,7 +101,7 @@ watcher=$!
 "$src/scripts/vm/run-in-vm" --timeout 840 --memory 1536 --cpus 2 --monitor "$monitor" \
     --qemu -device --qemu virtio-gpu-pci \
     --deb "$daemon_deb" --deb "$tools_deb" --setup "$src/tests/vm/boot_setup.sh" --share "$share" -- \
-    sh "$src/tests/vm/boot_systemd_guest.sh" "$share" "$version"
+    sh "$src/tests/vm/boot_systemd_guest.sh" "$share" "$version" "$bin"
 rc=$?
 kill "$watcher" 2>/dev/null
 watcher=
@@ -106,5 +112,13 @@ watcher=
     keep=${TMPDIR:-/tmp}/boot_systemd.failed
     rm -rf "$keep" && cp -r "$share" "$keep" && cp "$tmp/diff.png" "$keep/" 2>/dev/null
     fail "the screen is not the expected pre-warp (pictures kept in $keep)"
+}
+# The capture content (vivid's colour bars) through the same correction.
+[ -s "$share/screen-capture.png" ] || fail "no screendump of the capture content"
+"$bin/screen_check" compare "$share/capture.png" "$share/status-capture.json" "$projector" "$green" \
+    "$share/screen-capture.png" "$tmp/diff-capture.png" || {
+    keep=${TMPDIR:-/tmp}/boot_systemd.failed
+    rm -rf "$keep" && cp -r "$share" "$keep" && cp "$tmp/diff-capture.png" "$keep/" 2>/dev/null
+    fail "the capture content on screen is not its frame pre-warped (pictures kept in $keep)"
 }
 echo "boot under systemd: ok in $(($(date +%s) - start)) s"

@@ -2,12 +2,16 @@
 # The guest half of tests/vm/boot_systemd.sh, run by systemd (PID 1) as
 # vm-command.service once the booted system is up.
 #
-# usage: boot_systemd_guest.sh DIR VERSION
+# usage: boot_systemd_guest.sh DIR VERSION BIN
 #   DIR (the share): frame.yuyv (the camera's frame), content.png in;
-#   status.json, dump-request out, screen.png back from the host.
+#   status.json, dump-request out, screen.png back from the host; for the
+#   capture content capture.png (its reference frame), status-capture.json,
+#   dump-request-capture out, screen-capture.png back.
+#   BIN: the build's programs (vivid_frames).
 set -u
 dir=$1
 version=$2
+bin=$3
 feeder=
 trap '[ -n "$feeder" ] && kill "$feeder" 2>/dev/null' EXIT
 fail() {
@@ -31,19 +35,26 @@ wait_for() { # SECONDS DESCRIPTION COMMAND...: until COMMAND succeeds
 tracking() { [ "$(field "j['state']")" = tracking ]; }
 unit() { systemctl show -p "$1" --value keystoned.service; }
 vivid_up() {
-    modprobe vivid n_devs=1 node_types=0x101 || fail "modprobe vivid"
+    # Two instances: the camera's loop (capture /dev/video0, output
+    # /dev/video1), and a capture device of its own (/dev/video2, its test
+    # pattern) as a live content input.
+    modprobe vivid n_devs=2 node_types=0x101,0x1 || fail "modprobe vivid"
     udevadm settle
-    [ -c /dev/video0 ] && [ -c /dev/video1 ] || fail "vivid made no /dev/video0 and /dev/video1"
+    [ -c /dev/video0 ] && [ -c /dev/video1 ] && [ -c /dev/video2 ] ||
+        fail "vivid made no /dev/video0, /dev/video1 and /dev/video2"
     v4l2-ctl -d /dev/video0 --set-input 3 >/dev/null && v4l2-ctl -d /dev/video1 --set-output 1 >/dev/null &&
         v4l2-ctl -d /dev/video0 --set-dv-bt-timings index=0 >/dev/null &&
         v4l2-ctl -d /dev/video1 --set-dv-bt-timings index=0 >/dev/null &&
         v4l2-ctl -d /dev/video1 --set-fmt-video-out width=640,height=480,pixelformat=YUYV &&
         v4l2-ctl -d /dev/video0 --set-fmt-video width=640,height=480,pixelformat=YUYV &&
-        v4l2-ctl -d /dev/video0 --set-ctrl loop_video=1,osd_text_mode=2 || fail "set vivid up"
+        v4l2-ctl -d /dev/video0 --set-ctrl loop_video=1,osd_text_mode=2 &&
+        v4l2-ctl -d /dev/video2 --set-fmt-video width=640,height=360,pixelformat=YUYV &&
+        v4l2-ctl -d /dev/video2 --set-ctrl osd_text_mode=2 || fail "set vivid up"
     v4l2-ctl -d /dev/video1 --stream-out-mmap 4 --stream-from "$dir/frame.yuyv" --stream-loop >"$dir/feeder.log" 2>&1 &
     feeder=$!
     # Plugged in: the node becomes the video group's, as udev has it.
-    chgrp video /dev/video0 && chmod 0660 /dev/video0 || fail "give /dev/video0 to the video group"
+    chgrp video /dev/video0 /dev/video2 && chmod 0660 /dev/video0 /dev/video2 ||
+        fail "give /dev/video0 and /dev/video2 to the video group"
 }
 vivid_down() {
     kill "$feeder" 2>/dev/null
@@ -69,6 +80,7 @@ wait_for 200 "keystoned.service active (READY) after the boot" sh -c '[ "$(syste
 [ "$(unit NRestarts)" = 0 ] || fail "keystoned restarted $(unit NRestarts) times during the boot"
 ctl status
 [ "$(field "j['source']")" = none ] || fail "a camera is there before vivid was loaded"
+[ "$(field "j['state']")" = no_camera ] || fail "state $(field "j['state']") before vivid was loaded, not no_camera"
 [ "$(field "j['version']")" = "$version" ] || fail "status names another version"
 systemctl status keystoned.service --no-pager | grep -q "waiting for camera" ||
     fail "STATUS= does not say it waits for the camera: $(systemctl status keystoned.service --no-pager)"
@@ -101,15 +113,37 @@ wait_for 60 "the host's screendump" test -s "$dir/screen.done"
 # The correction shown did not change while the host looked.
 ctl --json status | python3 -c "import json,sys; a=json.load(open('$dir/status.json')); b=json.load(sys.stdin); sys.exit(a['prewarp'] != b['prewarp'])" ||
     fail "the pre-warp changed during the screendump"
-ctl resume >/dev/null || fail "resume"
 step "screendump taken"
+
+# 3b. Live content: vivid's second capture device (its colour bars, the
+# clock overlay off) as the content, through the same correction, still
+# paused. Its reference frame is grabbed first (one stream at a time), as
+# the daemon decodes it; the host compares the second screendump with it.
+"$bin/vivid_frames" grab /dev/video2 "$dir/capture.png" || fail "vivid_frames grab /dev/video2"
+# (a member of the control group, not of video: it cannot open the device,
+# so it cannot have the daemon capture from it)
+setpriv --reuid=keystone-tester --regid=keystone-tester --init-groups keystonectl --socket $sock content capture \
+    /dev/video2 >/dev/null 2>&1 && fail "a client without access to /dev/video2 had the daemon capture from it"
+ctl content capture /dev/video2 >/dev/null || fail "content capture: $(ctl content capture /dev/video2 2>&1)"
+wait_for 60 "frames from the capture device" sh -c "[ \"\$(keystonectl --socket $sock --json status | python3 -c 'import json,sys; print(json.load(sys.stdin)[\"content\"][\"capture\"][\"frames\"] > 20)')\" = True ]"
+ctl status
+sleep 1
+ctl --json status >"$dir/status-capture.json" || fail "status"
+touch "$dir/dump-request-capture"
+wait_for 60 "the host's screendump of the capture content" test -s "$dir/screen-capture.done"
+ctl resume >/dev/null || fail "resume"
+step "capture content shown"
 
 # 4. The camera unplugged mid-run: keystoned serves the socket, says the
 # camera is gone, lets go of the node (rmmod works), and tracks again when
 # it is back.
 vivid_down
 echo vivid.0 >/sys/bus/platform/drivers/vivid/unbind || fail "unbind vivid.0"
-wait_for 30 "status says the camera is gone" sh -c "[ \"\$(keystonectl --socket $sock --json status | python3 -c 'import json,sys; print(json.load(sys.stdin)[\"source\"])')\" = none ]"
+wait_for 30 "status says the camera is gone" sh -c "[ \"\$(keystonectl --socket $sock --json status | python3 -c 'import json,sys; j = json.load(sys.stdin); print(j[\"source\"], j[\"state\"])')\" = 'none no_camera' ]"
+# The capture content's device goes too: the last frame stays, status says
+# it was lost, and the device is let go (rmmod below).
+echo vivid.1 >/sys/bus/platform/drivers/vivid/unbind || fail "unbind vivid.1"
+wait_for 30 "status says the capture device is lost" sh -c "keystonectl --socket $sock --json status | python3 -c 'import json,sys; sys.exit(not json.load(sys.stdin)[\"content\"][\"capture\"].get(\"lost\"))'"
 ctl status
 [ "$(systemctl is-active keystoned.service)" = active ] || fail "keystoned stopped with the camera"
 [ "$(unit NRestarts)" = 0 ] || fail "keystoned was restarted when the camera went"
@@ -117,6 +151,17 @@ wait_for 20 "rmmod vivid (keystoned let go of the node)" rmmod vivid
 vivid_up
 wait_for 120 "keystoned tracks again after the camera came back" tracking
 step "tracks again after the unplug"
+
+# systemd's own view of the unit's exposure on the booted system, against
+# the offline analysis of the same unit files (the drop-in of this test
+# included), and of the packaged unit alone (the README's figure).
+score() { sed -n 's/.*Overall exposure level for keystoned.service: \([0-9.]*\).*/\1/p'; }
+online=$(systemd-analyze security --no-pager keystoned.service 2>&1 | score)
+offline=$(systemd-analyze security --no-pager --offline=true keystoned.service 2>&1 | score)
+packaged=$(systemd-analyze security --no-pager --offline=true /lib/systemd/system/keystoned.service 2>&1 | score)
+[ -n "$online" ] && [ "$online" = "$offline" ] ||
+    fail "systemd-analyze security: $online on the booted system, $offline offline (the same unit and drop-in)"
+step "systemd-analyze security: $online booted, $offline offline, $packaged for the packaged unit alone"
 
 # 5. The watchdog: stopped with SIGSTOP, keystoned stops pinging; systemd
 # kills it after WatchdogSec and starts it again after RestartSec.

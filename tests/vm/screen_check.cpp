@@ -14,7 +14,8 @@
 //       edge. Then checks
 //         - the content's outline: screen pixels that show content where
 //           the expected picture is black, or black where it shows
-//           content, more than 1 px from the expected outline: at most
+//           content (not dark content), more than 1 px from the expected
+//           outline: at most
 //           0.02% of the content's area (a shift of 1.25 px fails);
 //         - PSNR over the content's interior (2 px inside the outline,
 //           outside the green frame): at least 40 dB (the GL renderer
@@ -109,13 +110,15 @@ int compare(int argc, char** argv) {
     shown = shown > 127;
     cv::Mat frameBand(out, CV_8U, cv::Scalar(255));
     frameBand(cv::Rect(green, green, out.width - 2 * green, out.height - 2 * green)).setTo(0);
-    cv::Mat maxChannel;
-    {
+    const auto maxChannelOf = [](const cv::Mat& bgr) {
         cv::Mat ch[3];
-        cv::split(screen, ch);
-        maxChannel = cv::max(ch[0], cv::max(ch[1], ch[2]));
-    }
-    onScreen = maxChannel > 10;
+        cv::split(bgr, ch);
+        return cv::Mat(cv::max(ch[0], cv::max(ch[1], ch[2])));
+    };
+    onScreen = maxChannelOf(screen) > 10;
+    // Content that is itself dark there (a capture device's black bar) is
+    // not missing where the screen is dark.
+    const cv::Mat expectedLit = maxChannelOf(expected) > 10;
     const cv::Mat k3 = cv::getStructuringElement(cv::MORPH_RECT, {3, 3});
     cv::Mat grown, shrunk, inner;
     cv::dilate(shown, grown, k3);
@@ -123,7 +126,7 @@ int compare(int argc, char** argv) {
     cv::erode(shown, inner, cv::getStructuringElement(cv::MORPH_RECT, {5, 5}));
     const cv::Mat notBand = ~frameBand;
     const cv::Mat extra = onScreen & ~grown & notBand;
-    const cv::Mat missing = ~onScreen & shrunk & notBand;
+    const cv::Mat missing = ~onScreen & shrunk & expectedLit & notBand;
     const int area = cv::countNonZero(shown & notBand);
     const int outline = cv::countNonZero(extra) + cv::countNonZero(missing);
 

@@ -10,6 +10,10 @@
 //       come back within what 4:2:2 subsampling and 8-bit rounding lose,
 //       which catches swapped channels or chroma that the exact check,
 //       sharing the decoder, cannot.
+//   vivid_frames grab DEVICE OUT.png
+//       one frame of DEVICE at the size and in the format it is set to,
+//       decoded by V4l2Source as the daemon decodes its capture content
+//       (the 5th frame: the first after STREAMON may be partly old);
 //
 // Exit status 0 when enough frames matched, 1 when not, 2 on usage.
 #include <poll.h>
@@ -152,6 +156,30 @@ int capture(const std::string& device, const std::string& png, const std::string
     return 0;
 }
 
+int grab(const std::string& device, const std::string& out) {
+    keystone::drivers::V4l2Options o;
+    o.device = device;
+    o.width = 0;
+    o.height = 0;
+    o.frameRate = 0;
+    o.controls.settleSeconds = 0;
+    keystone::drivers::V4l2Source source(o);
+    const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(20);
+    int frames = 0;
+    while (std::chrono::steady_clock::now() < deadline) {
+        pollfd p{source.pollFd(), POLLIN, 0};
+        if (::poll(&p, 1, 1000) <= 0) continue;
+        keystone::drivers::Frame frame;
+        source.next(&frame);
+        if (frame.image.empty() || ++frames < 5) continue;
+        if (!cv::imwrite(out, frame.image)) throw std::runtime_error("Failed to write " + out);
+        std::printf("grab: %s, frame %d\n", source.describe().c_str(), frames);
+        return 0;
+    }
+    std::printf("FAIL: %d frames from %s in 20 s\n", frames, device.c_str());
+    return 1;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -160,12 +188,14 @@ int main(int argc, char** argv) {
         if (a.size() == 3 && a[0] == "encode") return encode(a[1], a[2]);
         if ((a.size() == 4 || a.size() == 5) && a[0] == "capture")
             return capture(a[1], a[2], a[3], a.size() == 5 ? std::stod(a[4]) : 20);
+        if (a.size() == 3 && a[0] == "grab") return grab(a[1], a[2]);
     } catch (const std::exception& e) {
         std::fprintf(stderr, "vivid_frames: %s\n", e.what());
         return 1;
     }
     std::fprintf(stderr,
                  "usage: vivid_frames encode IN.png OUT.yuyv\n"
-                 "       vivid_frames capture DEVICE IN.png IN.yuyv [SECONDS]\n");
+                 "       vivid_frames capture DEVICE IN.png IN.yuyv [SECONDS]\n"
+                 "       vivid_frames grab DEVICE OUT.png\n");
     return 2;
 }

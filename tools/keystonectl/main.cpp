@@ -40,6 +40,7 @@ void usage(FILE* out) {
                  "  recalibrate                   forget the lock and search again\n"
                  "  content pattern NAME          checkerboard, grid, bars, white, black\n"
                  "  content image PATH | content video PATH\n"
+                 "  content capture DEVICE        live content from a V4L2 capture device (an HDMI grabber)\n"
                  "  snapshot DIR                  save camera.png and output.png (output.1.png: the second\n"
                  "                                projector's) into DIR\n"
                  "  record start DIR | record stop\n"
@@ -170,6 +171,17 @@ int openForDaemon(const std::string& path, bool directory) {
     return fd;
 }
 
+// Opens a capture device as V4L2 streaming needs it (read-write,
+// non-blocking), with the caller's rights; exits 1 on failure.
+int openDeviceForDaemon(const std::string& path) {
+    const int fd = ::open(path.c_str(), O_RDWR | O_NONBLOCK | O_CLOEXEC);
+    if (fd < 0) {
+        std::fprintf(stderr, "keystonectl: Failed to open %s: %s\n", path.c_str(), std::strerror(errno));
+        std::exit(1);
+    }
+    return fd;
+}
+
 // The name the daemon shows for a passed file: absolute, as the caller
 // sees it.
 std::string absoluteName(const std::string& path) {
@@ -212,6 +224,12 @@ void printStatus(const json& r) {
     if (r.contains("content") && r["content"].is_object())
         std::printf("content:    %s %s\n", r["content"].value("kind", "?").c_str(),
                     r["content"].value("value", "?").c_str());
+    if (r.contains("content") && r["content"].is_object() && r["content"].contains("capture")) {
+        const json& c = r["content"]["capture"];
+        std::printf("            %s, %llu frames\n", c.value("device", "?").c_str(),
+                    static_cast<unsigned long long>(c.value("frames", 0ull)));
+        if (c.contains("lost")) std::printf("            lost: %s\n", c["lost"].get<std::string>().c_str());
+    }
     std::printf("calibrated: %s\n", r.value("calibrated", false) ? "yes" : "no");
     if (r.contains("calibration_error"))
         std::printf("            %s\n", r["calibration_error"].get<std::string>().c_str());
@@ -350,12 +368,17 @@ int main(int argc, char** argv) {
         arity(1);
     } else if (cmd == "content") {
         arity(3);
-        if (args[1] != "pattern" && args[1] != "image" && args[1] != "video") {
-            std::fprintf(stderr, "keystonectl: content takes pattern NAME, image PATH or video PATH\n");
+        if (args[1] != "pattern" && args[1] != "image" && args[1] != "video" && args[1] != "capture") {
+            std::fprintf(stderr,
+                         "keystonectl: content takes pattern NAME, image PATH, video PATH or capture DEVICE\n");
             return kUsage;
         }
         if (args[1] == "pattern") {
             request[args[1]] = args[2];
+        } else if (args[1] == "capture") {
+            passFd = openDeviceForDaemon(args[2]);
+            request[args[1]] = absoluteName(args[2]);
+            request["fd"] = true;
         } else {
             passFd = openForDaemon(args[2], false);
             request[args[1]] = absoluteName(args[2]);
