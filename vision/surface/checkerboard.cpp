@@ -157,39 +157,45 @@ bool consistent(const Grid& g) {
     return true;
 }
 
-CheckerboardDetection detectOnce(const cv::Mat& image, cv::Size inner, const CheckerboardOptions& options, bool screened) {
-    CheckerboardDetection out;
-    if (image.empty()) {
-        out.reason = "empty image";
-        return out;
-    }
-    if (image.depth() != CV_8U || (image.channels() != 1 && image.channels() != 3)) {
-        out.reason = "image must be 8-bit grey or BGR";
-        return out;
-    }
-    if (inner.width < 2 || inner.height < 2) {
-        out.reason = "the board needs at least 2x2 inner corners";
-        return out;
-    }
-    const int total = inner.width * inner.height;
-    detail::Workspace& ws = detail::threadWorkspace();
-    cv::Mat gray;
+// The images and seeds of one detection, computed once for every screen.
+struct Prepared {
+    cv::Mat gray;  // CV_8U, the input's pixels
+    const cv::Mat* smooth = nullptr;
+    const cv::Mat* half = nullptr;
+    std::vector<detail::Seed> seeds;
+    int border = 0;
+};
+
+// Checks the input and runs the first pass; empty reason when ready.
+std::string prepare(const cv::Mat& image, cv::Size inner, const CheckerboardOptions& options, detail::Workspace& ws,
+                    Prepared& out) {
+    if (image.empty()) return "empty image";
+    if (image.depth() != CV_8U || (image.channels() != 1 && image.channels() != 3)) return "image must be 8-bit grey or BGR";
+    if (inner.width < 2 || inner.height < 2) return "the board needs at least 2x2 inner corners";
     if (image.channels() == 3) {
         cv::cvtColor(image, ws.gray, cv::COLOR_BGR2GRAY);
-        gray = ws.gray;
+        out.gray = ws.gray;
     } else {
-        gray = image;
+        out.gray = image;
     }
-    const int border = std::clamp(options.maxRadius, 1, 15) + 2;
-    if (gray.cols < 4 * border || gray.rows < 4 * border) {
-        out.reason = "image too small";
-        return out;
-    }
-    const cv::Mat& smooth = ws.smooth;
-    cv::GaussianBlur(gray, ws.smooth, cv::Size(3, 3), 0.8);
-    cv::pyrDown(smooth, ws.half);
+    out.border = std::clamp(options.maxRadius, 1, 15) + 2;
+    if (out.gray.cols < 4 * out.border || out.gray.rows < 4 * out.border) return "image too small";
+    cv::GaussianBlur(out.gray, ws.smooth, cv::Size(3, 3), 0.8);
+    cv::pyrDown(ws.smooth, ws.half);
+    out.smooth = &ws.smooth;
+    out.half = &ws.half;
+    out.seeds = detail::findSeeds(ws.half, ws, options, inner.width * inner.height);
+    return {};
+}
 
-    std::vector<Candidate> candidates = detail::findCandidates(smooth, ws.half, ws, options, total, screened);
+CheckerboardDetection detectOnce(const Prepared& prep, cv::Size inner, const CheckerboardOptions& options,
+                                 detail::Screen screen, detail::Workspace& ws) {
+    CheckerboardDetection out;
+    const int total = inner.width * inner.height;
+    const cv::Mat& gray = prep.gray;
+    const cv::Mat& smooth = *prep.smooth;
+    const int border = prep.border;
+    std::vector<Candidate> candidates = detail::findCandidates(smooth, *prep.half, prep.seeds, options, screen);
     for (const auto& c : candidates) out.candidates.push_back(c.p);
     if (static_cast<int>(candidates.size()) < total * 3 / 4) {
         out.reason = "found " + std::to_string(candidates.size()) + " corner candidates, too few for the " +
@@ -354,12 +360,23 @@ CheckerboardDetection detectOnce(const cv::Mat& image, cv::Size inner, const Che
 }  // namespace
 
 CheckerboardDetection detectCheckerboard(const cv::Mat& image, cv::Size inner, const CheckerboardOptions& options) {
-    // The screen at half resolution drops the odd weak corner of a board in
-    // low contrast; when the screened detection finds no board, the ring
-    // test runs on every seed (the cost falls on the images without a board).
-    CheckerboardDetection d = detectOnce(image, inner, options, true);
-    if (d.found || d.candidates.empty()) return d;
-    return detectOnce(image, inner, options, false);
+    detail::Workspace& ws = detail::threadWorkspace();
+    Prepared prep;
+    if (std::string reason = prepare(image, inner, options, ws, prep); !reason.empty()) {
+        CheckerboardDetection d;
+        d.reason = std::move(reason);
+        return d;
+    }
+    // The strict screen at half resolution can drop the odd weak corner of
+    // a board in low contrast; when it finds no board, the lenient screen,
+    // then the ring test on every seed, run on the same seeds (the extra
+    // cost falls on the images without a board).
+    CheckerboardDetection d;
+    for (const detail::Screen screen : {detail::Screen::Strict, detail::Screen::Lenient, detail::Screen::None}) {
+        d = detectOnce(prep, inner, options, screen, ws);
+        if (d.found || d.candidates.empty()) break;
+    }
+    return d;
 }
 
 }  // namespace keystone::vision::surface

@@ -11,6 +11,7 @@
 #include <array>
 #include <cmath>
 #include <cstdint>
+#include <cstring>
 #include <numbers>
 #include <numeric>
 #include <opencv2/imgproc.hpp>
@@ -20,6 +21,8 @@
 namespace keystone::vision::surface::detail {
 
 namespace {
+
+constexpr float kSeed = 0.02f;
 
 // Integer offsets of a ring of radius r, in angular order.
 struct Ring {
@@ -100,6 +103,31 @@ double ringContrast(const cv::Mat& img, int x, int y, int r, double minContrast)
     return contrast;
 }
 
+// The saddle strength of the first pass: the Hessian's negative
+// determinant (3 x 3 Sobel second derivatives of `f`), 0 where the point is
+// no saddle and on the one-pixel border. One pass over the rows, no
+// derivative images.
+void saddleDeterminant(const cv::Mat& f, cv::Mat& out) {
+    out.create(f.size(), CV_32F);
+    out.row(0).setTo(0);
+    out.row(f.rows - 1).setTo(0);
+    for (int y = 1; y < f.rows - 1; ++y) {
+        const float* __restrict f0 = f.ptr<float>(y - 1);
+        const float* __restrict f1 = f.ptr<float>(y);
+        const float* __restrict f2 = f.ptr<float>(y + 1);
+        float* __restrict r = out.ptr<float>(y);
+        r[0] = r[f.cols - 1] = 0;
+        for (int x = 1; x < f.cols - 1; ++x) {
+            const float s0 = f0[x - 1] + f0[x + 1], s1 = f1[x - 1] + f1[x + 1], s2 = f2[x - 1] + f2[x + 1];
+            const float dxx = (s0 - 2 * f0[x]) + 2 * (s1 - 2 * f1[x]) + (s2 - 2 * f2[x]);
+            const float dyy = (s0 + 2 * f0[x]) - 2 * (s1 + 2 * f1[x]) + (s2 + 2 * f2[x]);
+            const float dxy = (f2[x + 1] - f2[x - 1]) - (f0[x + 1] - f0[x - 1]);
+            const float det = dxy * dxy - dxx * dyy;
+            r[x] = det > 0.0f ? det : 0.0f;  // a select, so that the loop vectorises
+        }
+    }
+}
+
 }  // namespace
 
 bool ringScreen(const cv::Mat& img, int x, int y, const CheckerboardOptions& o) {
@@ -128,56 +156,57 @@ double ringTest(const cv::Mat& smooth, int x, int y, const CheckerboardOptions& 
     return passed >= 2 ? contrast / passed : 0;
 }
 
-std::vector<Candidate> findCandidates(const cv::Mat& smooth, const cv::Mat& half, Workspace& ws,
-                                      const CheckerboardOptions& o, int expected, bool screened) {
+std::vector<Seed> findSeeds(const cv::Mat& half, Workspace& ws, const CheckerboardOptions& o, int expected) {
     cv::Mat& f = ws.f;
     half.convertTo(f, CV_32F);
     cv::GaussianBlur(f, f, cv::Size(5, 5), 1.0);
-    cv::Sobel(f, ws.dxx, CV_32F, 2, 0, 3);
-    cv::Sobel(f, ws.dyy, CV_32F, 0, 2, 3);
-    cv::Sobel(f, ws.dxy, CV_32F, 1, 1, 3);
-    cv::boxFilter(f, ws.mean, CV_32F, cv::Size(7, 7));
-    cv::sqrBoxFilter(f, ws.meanSq, CV_32F, cv::Size(7, 7));
-    cv::Mat& response = ws.response;
-    response.create(f.size(), CV_32F);
-    const auto minVar = static_cast<float>(0.25 * o.minContrast * o.minContrast * 0.25);
-    for (int y = 0; y < f.rows; ++y) {
-        const float* a = ws.dxx.ptr<float>(y);
-        const float* b = ws.dyy.ptr<float>(y);
-        const float* c = ws.dxy.ptr<float>(y);
-        const float* m = ws.mean.ptr<float>(y);
-        const float* m2 = ws.meanSq.ptr<float>(y);
-        float* r = response.ptr<float>(y);
-        for (int x = 0; x < f.cols; ++x) {
-            const float var = m2[x] - m[x] * m[x];
-            const float det = c[x] * c[x] - a[x] * b[x];
-            // Branch-free, so that the loop vectorises.
-            const float q = det / std::max(var, minVar);
-            r[x] = (var > minVar) & (det > 0) ? q : 0.0f;
-        }
-    }
-    constexpr float kSeed = 0.02f;
-    const int margin = std::clamp(o.maxRadius, 1, 15) + 1;
-
-    // Seeds: the local maxima (3 x 3) above the threshold, only the
-    // strongest few times the expected corner count (the textured
-    // background's saddles are many but weaker than the board's, once
-    // contrast is divided out).
-    struct Seed {
-        float r;
-        int x, y;
+    saddleDeterminant(f, ws.response);
+    const cv::Mat& det = ws.response;
+    // The local variance of f over 7 x 7, only where it is needed (at the
+    // local maxima of the determinant), from the integral images.
+    cv::integral(f, ws.sum, ws.sqSum, CV_64F, CV_64F);
+    const double minVar = 0.25 * o.minContrast * o.minContrast * 0.25;
+    const auto minDet = static_cast<float>(kSeed * minVar);
+    const auto variance = [&](int x, int y) {
+        const auto box = [&](const cv::Mat& s) {
+            return s.at<double>(y + 4, x + 4) - s.at<double>(y - 3, x + 4) - s.at<double>(y + 4, x - 3) + s.at<double>(y - 3, x - 3);
+        };
+        const double mean = box(ws.sum) / 49;
+        return box(ws.sqSum) / 49 - mean * mean;
     };
+
+    // Seeds: the local maxima (3 x 3) of the determinant whose response,
+    // the determinant over the variance, is above the threshold (divided by
+    // the variance, it no longer depends on the contrast); only the
+    // strongest few times the expected corner count (the textured
+    // background's saddles are many but weaker than the board's). Seeds
+    // within 3 px of the border could pass no ring test at full resolution.
     std::vector<Seed> seeds;
-    for (int y = 1; y < f.rows - 1; ++y) {
-        const float* r0 = response.ptr<float>(y - 1);
-        const float* r = response.ptr<float>(y);
-        const float* r2 = response.ptr<float>(y + 1);
-        for (int x = 1; x < f.cols - 1; ++x) {
-            if (!(r[x] > kSeed)) continue;
+    // Per row, a mask of the local maxima (compares and selects, so the loop
+    // vectorises), then a scan of the mask eight bytes at a time: maxima are
+    // a few percent of the pixels, and a branch per pixel mispredicts.
+    std::vector<uint8_t> isMax(static_cast<size_t>(f.cols) + 8, 0);
+    for (int y = 3; y < f.rows - 4; ++y) {
+        const float* __restrict r0 = det.ptr<float>(y - 1);
+        const float* __restrict r = det.ptr<float>(y);
+        const float* __restrict r2 = det.ptr<float>(y + 1);
+        uint8_t* __restrict m = isMax.data();
+        for (int x = 3; x < f.cols - 4; ++x) {
             const float v = r[x];
-            if ((v >= r[x - 1]) & (v >= r[x + 1]) & (v >= r0[x - 1]) & (v >= r0[x]) & (v >= r0[x + 1]) & (v >= r2[x - 1]) &
-                (v >= r2[x]) & (v >= r2[x + 1]))
-                seeds.push_back({v, x, y});
+            m[x] = static_cast<uint8_t>((v > minDet) & (v >= r[x - 1]) & (v >= r[x + 1]) & (v >= r0[x - 1]) & (v >= r0[x]) &
+                                        (v >= r0[x + 1]) & (v >= r2[x - 1]) & (v >= r2[x]) & (v >= r2[x + 1]));
+        }
+        for (int x0 = 0; x0 < f.cols; x0 += 8) {
+            uint64_t word = 0;
+            std::memcpy(&word, m + x0, sizeof word);
+            if (word == 0) continue;
+            for (int x = x0; x < std::min(x0 + 8, f.cols - 4); ++x) {
+                if (!m[x]) continue;
+                const double var = variance(x, y);
+                if (!(var > minVar)) continue;
+                const auto response = static_cast<float>(r[x] / var);
+                if (response > kSeed) seeds.push_back({response, x, y});
+            }
         }
     }
     const size_t keep = static_cast<size_t>(std::max(64, 6 * expected + 64));
@@ -186,16 +215,27 @@ std::vector<Candidate> findCandidates(const cv::Mat& smooth, const cv::Mat& half
                          [](const Seed& a, const Seed& b) { return a.r > b.r; });
         seeds.resize(keep);
     }
+    return seeds;
+}
 
-    // Screening at half resolution: any one ring of half the radii at the
-    // seed itself must pass (most seeds in a textured background fail here,
-    // at the cost of a few small rings instead of up to 16 full ring tests).
+std::vector<Candidate> findCandidates(const cv::Mat& smooth, const cv::Mat& half, const std::vector<Seed>& seeds,
+                                      const CheckerboardOptions& o, Screen level) {
+    const int margin = std::clamp(o.maxRadius, 1, 15) + 1;
+
+    // Screening at half resolution with half the radii at the seed itself:
+    // the whole ring test (two rings of three pass; Screen::Strict) or any
+    // one ring (Screen::Lenient). Most seeds in a textured background fail
+    // here, at the cost of a few small rings instead of up to 16 full ring
+    // tests. A seed that passed the strict screen needs one full-resolution
+    // pixel to pass; the others two.
     CheckerboardOptions screen = o;
     screen.maxRadius = std::max(2, (std::clamp(o.maxRadius, 1, 15) + 1) / 2);
     screen.minRadius = std::clamp((o.minRadius + 1) / 2, 1, screen.maxRadius);
     std::vector<Candidate> raw;
     for (const Seed& s : seeds) {
-        if (screened && !ringScreen(half, s.x, s.y, screen)) continue;
+        if (level == Screen::Strict && !(ringTest(half, s.x, s.y, screen) > 0)) continue;
+        if (level == Screen::Lenient && !ringScreen(half, s.x, s.y, screen)) continue;
+        const int needed = level == Screen::Strict ? 1 : 2;
         // Ring test on the full-resolution pixels around the seed: the
         // four nearest first (a seed none of them confirms is dropped: most
         // seeds in a textured background end there), then the ring of
@@ -205,7 +245,7 @@ std::vector<Candidate> findCandidates(const cv::Mat& smooth, const cv::Mat& half
         const int fx = 2 * s.x, fy = 2 * s.y;
         double sx = 0, sy = 0, sc = 0;
         int passed = 0;
-        for (int k = 0; k < 16 && passed < 2; ++k) {
+        for (int k = 0; k < 16 && passed < needed; ++k) {
             if (passed == 0 && (k == 8 || (k == 4 && s.r < 5 * kSeed))) break;
             const int px = fx + kOrder[k][0], py = fy + kOrder[k][1];
             if (px < margin || py < margin || px >= smooth.cols - margin || py >= smooth.rows - margin) continue;
@@ -216,7 +256,7 @@ std::vector<Candidate> findCandidates(const cv::Mat& smooth, const cv::Mat& half
             sc += c;
             ++passed;
         }
-        if (passed >= 2) raw.push_back({cv::Point2d(sx / passed, sy / passed), sc / passed});
+        if (passed >= needed) raw.push_back({cv::Point2d(sx / passed, sy / passed), sc / passed});
     }
 
     // Clustering: candidates closer than a few pixels are one corner.

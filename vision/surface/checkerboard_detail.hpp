@@ -21,19 +21,32 @@ struct Candidate {
 // their memory is allocated (and its pages faulted in) once, not per call.
 struct Workspace {
     cv::Mat gray, smooth, half, quarter;                          // CV_8U
-    cv::Mat f, dxx, dyy, dxy, mean, meanSq, response;           // CV_32F, half resolution
+    cv::Mat f, response;                                        // CV_32F, half resolution
+    cv::Mat sum, sqSum;                                         // CV_64F, integral images of f
     cv::Mat lo8, hi8, lo, hi;                                   // the shading envelope
     std::vector<float> patch;                                   // refinement
 };
 Workspace& threadWorkspace();
 
-// The first pass and the ring test, merged by clustering: integer-precision
-// corner candidates. `smooth` is the lightly smoothed grey image (CV_8U),
-// `half` its pyrDown; only the strongest seeds, 6 x `expected` (the board's
-// corner count), get the ring test, and when `screened` only those that
-// pass ringScreen on `half`.
-std::vector<Candidate> findCandidates(const cv::Mat& smooth, const cv::Mat& half, Workspace& ws,
-                                      const CheckerboardOptions& options, int expected, bool screened);
+// The first pass at half resolution: seeds, the local maxima of a
+// contrast-normalised saddle response, only the strongest 6 x `expected`
+// (the board's corner count) + 64. `half` is the pyrDown of the lightly
+// smoothed grey image (CV_8U).
+struct Seed {
+    float r;   // response
+    int x, y;  // half-resolution px
+};
+std::vector<Seed> findSeeds(const cv::Mat& half, Workspace& ws, const CheckerboardOptions& options, int expected);
+
+// How the seeds are screened on `half` before the full-resolution ring
+// test: the whole ring test at half the radii (strict), any one ring
+// (lenient), or not at all.
+enum class Screen { Strict, Lenient, None };
+
+// The ring test around the seeds on `smooth` (full resolution), merged by
+// clustering: integer-precision corner candidates.
+std::vector<Candidate> findCandidates(const cv::Mat& smooth, const cv::Mat& half, const std::vector<Seed>& seeds,
+                                      const CheckerboardOptions& options, Screen screen);
 
 // Sun et al.'s ring test at pixel (x, y): the rings of radius r show four
 // dark/bright transitions, opposite sectors alike. Returns the contrast

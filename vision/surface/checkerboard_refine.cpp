@@ -119,29 +119,42 @@ bool refineCorner(const cv::Mat& smooth, const Envelope& env, int half, cv::Poin
         if (patch.n == 0 || std::abs(cx - patch.cx) > 2 || std::abs(cy - patch.cy) > 2)
             if (!makePatch(smooth, env, cx, cy, size, scratch, patch)) return false;
         // The Gaussian weight is separable: one exponential per row and column.
-        std::array<double, 64> wx, wy;  // NOLINT: written before read
+        std::array<float, 64> wx, wy;  // NOLINT: written before read
         for (int k = -half; k <= half; ++k) {
             const double dx = cx + k - p.x, dy = cy + k - p.y;
-            wx[static_cast<size_t>(k + half)] = std::exp(-dx * dx / sigma2);
-            wy[static_cast<size_t>(k + half)] = std::exp(-dy * dy / sigma2);
+            wx[static_cast<size_t>(k + half)] = static_cast<float>(std::exp(-dx * dx / sigma2));
+            wy[static_cast<size_t>(k + half)] = static_cast<float>(std::exp(-dy * dy / sigma2));
         }
-        // Sums in coordinates relative to the window's centre (cx, cy).
-        double a = 0, b = 0, c = 0, bx = 0, by = 0;
+        // Sums in coordinates relative to the window's centre (cx, cy),
+        // accumulated per column over the rows (element-wise, so the loop
+        // vectorises), then over the columns.
+        std::array<float, 64> su{}, sb{}, sg{}, sbk{}, sgk{};  // uu, ug, gg, ug * k, gg * k per column
+        const int n = 2 * half + 1;
         for (int k = -half; k <= half; ++k) {
             const int v = cy + k - patch.cy + patch.size;
-            const float* rx = patch.gx + v * patch.n + (cx - patch.cx + patch.size);
-            const float* ry = patch.gy + v * patch.n + (cx - patch.cx + patch.size);
-            const double wRow = wy[static_cast<size_t>(k + half)];
-            for (int l = -half; l <= half; ++l) {
-                const double w = wRow * wx[static_cast<size_t>(l + half)];
-                const double u = rx[l], g = ry[l];
-                const double uu = w * u * u, ug = w * u * g, gg = w * g * g;
-                a += uu;
-                b += ug;
-                c += gg;
-                bx += uu * l + ug * k;
-                by += ug * l + gg * k;
+            const float* __restrict rx = patch.gx + v * patch.n + (cx - patch.cx + patch.size) - half;
+            const float* __restrict ry = patch.gy + v * patch.n + (cx - patch.cx + patch.size) - half;
+            const float wRow = wy[static_cast<size_t>(k + half)], fk = static_cast<float>(k);
+            for (int l = 0; l < n; ++l) {
+                const float w = wRow * wx[static_cast<size_t>(l)];
+                const float u = rx[l], g = ry[l];
+                const float ug = w * u * g, gg = w * g * g;
+                su[static_cast<size_t>(l)] += w * u * u;
+                sb[static_cast<size_t>(l)] += ug;
+                sg[static_cast<size_t>(l)] += gg;
+                sbk[static_cast<size_t>(l)] += ug * fk;
+                sgk[static_cast<size_t>(l)] += gg * fk;
             }
+        }
+        double a = 0, b = 0, c = 0, bx = 0, by = 0;
+        for (int l = 0; l < n; ++l) {
+            const double fl = l - half;
+            const auto i = static_cast<size_t>(l);
+            a += su[i];
+            b += sb[i];
+            c += sg[i];
+            bx += su[i] * fl + sbk[i];
+            by += sb[i] * fl + sgk[i];
         }
         const double det = a * c - b * b;
         if (!(det > 1e-9 * (a + c) * (a + c))) return false;
