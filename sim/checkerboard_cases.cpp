@@ -46,6 +46,18 @@ CheckerboardCase checkerboardHardCase(const std::string& name, cv::Size camera) 
         c.scene.projectors.front().defocusPerDioptre = 25;
         c.scene.projectors.front().focusDistance += 0.25;
         c.scene.noiseSigma = 2.0;
+    } else if (name == "folds") {
+        // Deeper curtain folds (5 cm every 28 cm) seen at an angle, the
+        // projector's defocus growing across them, the camera's vignetting:
+        // both of OpenCV's detectors lose the board.
+        c.scene = defaultCaptureScene(makeCurtainSurface(0.05, 0.28), camera);
+        c.scene.surfacePose = tilted(12, 0, 2.0);
+        aim(c.scene, Eigen::Vector3d(0.25, -0.12, 0.05));
+        c.scene.projectors.front().defocusSigmaPx = 1.2;
+        c.scene.projectors.front().defocusPerDioptre = 8;
+        c.scene.projectors.front().focusDistance += 0.25;
+        c.scene.vignetting = 0.5;
+        c.scene.noiseSigma = 2.0;
     } else if (name == "window") {
         c.scene = defaultCaptureScene(makePlaneSurface(), camera);
         c.scene.surfacePose = tilted(-25, 8, 2.0);
@@ -87,7 +99,7 @@ CheckerboardCase checkerboardHardCase(const std::string& name, cv::Size camera) 
 
 std::vector<CheckerboardCase> checkerboardHardCases(cv::Size camera) {
     std::vector<CheckerboardCase> out;
-    for (const char* name : {"cylinder", "curtain", "window", "hotspot", "dark", "dim", "distorted"})
+    for (const char* name : {"cylinder", "curtain", "folds", "window", "hotspot", "dark", "dim", "distorted"})
         out.push_back(checkerboardHardCase(name, camera));
     return out;
 }

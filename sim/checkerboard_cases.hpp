@@ -16,7 +16,7 @@ struct CheckerboardCase {
 };
 
 // cylinder (concave, r = 1.2 m), curtain (folds 3.5 cm deep every 30 cm, strong
-// defocus),
+// defocus), folds (5 cm deep every 28 cm, defocus and vignetting),
 // window (daylight gradient on a tilted wall), hotspot (bright centre, dim
 // corners), dark (dark room, heavy noise), dim (faint projection in a bright
 // room), distorted (strong barrel lens, tilted wall).

@@ -102,6 +102,29 @@ TEST(CheckerboardOpenCv, DimProjectionDefeatsOpenCvSbButNotOurs) {
     EXPECT_TRUE(opencvClassicFinds(gray, inner));
 }
 
+// Deeper curtain folds at an angle (5 cm every 28 cm), the projector's
+// defocus growing across them and the camera's vignetting: both of
+// OpenCV's detectors lose the board; ours finds it, every label right. At
+// 19x13 the folds' shading makes some of the quads' diagonals differ from
+// side to side, which the edge filter must still tell from the squares'
+// sides.
+TEST(CheckerboardOpenCv, DeepFoldsDefeatBothOpenCvDetectorsButNotOurs) {
+    const sim::CheckerboardCapture capture(sim::checkerboardHardCase("folds").scene);
+    const cv::Size inner(19, 13);
+    const RenderedBoard board = renderBoard(capture, inner);
+    ASSERT_TRUE(board.allVisible);
+    cv::Mat gray;
+    cv::cvtColor(board.image, gray, cv::COLOR_BGR2GRAY);
+    EXPECT_FALSE(opencvClassicFinds(gray, inner));
+    EXPECT_FALSE(opencvSbFinds(gray, inner));
+    const auto d = detectCheckerboard(board.image, inner);
+    ASSERT_TRUE(d.found) << d.reason;
+    const Comparison cmp = compare(d.corners, board.truth);
+    EXPECT_TRUE(cmp.labelsRight) << "worst " << cmp.worst << " px";
+    EXPECT_LE(cmp.rms, 0.15);
+    std::printf("folds 19x13: rms %.3f px, worst %.3f px\n", cmp.rms, cmp.worst);
+}
+
 // All 26 photographs are found (right04.jpg too, the board at a steep angle
 // near the image edge); the corners lie within 0.2 px of OpenCV's on
 // average over the photographs.

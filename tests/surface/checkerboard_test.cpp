@@ -54,7 +54,8 @@ TEST_P(HardCase, FoundLabelledAndAccurate) {
 }
 
 INSTANTIATE_TEST_SUITE_P(Checkerboard, HardCase,
-                         ::testing::Values("cylinder", "curtain", "window", "hotspot", "dark", "dim", "distorted"));
+                         ::testing::Values("cylinder", "curtain", "folds", "window", "hotspot", "dark", "dim",
+                                           "distorted"));
 
 }  // namespace
 }  // namespace keystone::test

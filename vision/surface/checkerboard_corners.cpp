@@ -45,8 +45,9 @@ const Ring& ring(int r) {
     return kRings[static_cast<size_t>(std::clamp(r, 1, 15))];
 }
 
-// One ring: contrast when it passes, 0 otherwise.
-double ringContrast(const cv::Mat& img, int x, int y, int r, double minContrast) {
+// One ring: contrast when it passes (and `mid`, the level half-way between
+// its bright and dark arcs), 0 otherwise.
+double ringContrast(const cv::Mat& img, int x, int y, int r, double minContrast, double& mid) {
     const auto& off = ring(r).offsets;
     const int n = static_cast<int>(off.size());
     std::array<int, 128> v;  // NOLINT: written before read
@@ -99,7 +100,8 @@ double ringContrast(const cv::Mat& img, int x, int y, int r, double minContrast)
     // At a corner the centre lies half-way between bright and dark (on a
     // dark or bright line it is as dark or as bright as the line).
     const double centre = centre0[0];
-    if (std::abs(centre - 0.5 * (meanBright + meanDark)) > 0.3 * contrast) return 0;
+    mid = 0.5 * (meanBright + meanDark);
+    if (std::abs(centre - mid) > 0.3 * contrast) return 0;
     return contrast;
 }
 
@@ -133,27 +135,32 @@ void saddleDeterminant(const cv::Mat& f, cv::Mat& out) {
 bool ringScreen(const cv::Mat& img, int x, int y, const CheckerboardOptions& o) {
     const int rmax = std::clamp(o.maxRadius, 1, 15), rmin = std::clamp(o.minRadius, 1, rmax);
     if (x < rmax || y < rmax || x >= img.cols - rmax || y >= img.rows - rmax) return false;
+    double mid = 0;
     for (const int r : {(rmin + rmax + 1) / 2, rmax, rmin})
-        if (ringContrast(img, x, y, r, o.minContrast) > 0) return true;
+        if (ringContrast(img, x, y, r, o.minContrast, mid) > 0) return true;
     return false;
 }
 
-double ringTest(const cv::Mat& smooth, int x, int y, const CheckerboardOptions& o) {
+double ringTest(const cv::Mat& smooth, int x, int y, const CheckerboardOptions& o, double* mid) {
     const int rmax = std::clamp(o.maxRadius, 1, 15), rmin = std::clamp(o.minRadius, 1, rmax);
     if (x < rmax || y < rmax || x >= smooth.cols - rmax || y >= smooth.rows - rmax) return 0;
     const std::array<int, 3> radii{rmin, (rmin + rmax + 1) / 2, rmax};
     int passed = 0;
-    double contrast = 0;
+    double contrast = 0, midSum = 0;
     for (size_t k = 0; k < radii.size(); ++k) {
-        const double c = ringContrast(smooth, x, y, radii[k], o.minContrast);
+        double ringMid = 0;
+        const double c = ringContrast(smooth, x, y, radii[k], o.minContrast, ringMid);
         if (c > 0) {
             ++passed;
             contrast += c;
+            midSum += ringMid;
         } else if (static_cast<int>(k + 1) - passed >= 2) {
             return 0;  // two rings failed: the third cannot save it
         }
     }
-    return passed >= 2 ? contrast / passed : 0;
+    if (passed < 2) return 0;
+    if (mid) *mid = midSum / passed;
+    return contrast / passed;
 }
 
 std::vector<Seed> findSeeds(const cv::Mat& half, Workspace& ws, const CheckerboardOptions& o, int expected) {
@@ -243,20 +250,22 @@ std::vector<Candidate> findCandidates(const cv::Mat& smooth, const cv::Mat& half
         static constexpr int kOrder[16][2] = {{0, 0}, {1, 0}, {0, 1}, {1, 1}, {-1, 0}, {2, 0}, {-1, 1}, {2, 1},
                                               {0, -1}, {1, -1}, {0, 2}, {1, 2}, {-1, -1}, {2, -1}, {-1, 2}, {2, 2}};
         const int fx = 2 * s.x, fy = 2 * s.y;
-        double sx = 0, sy = 0, sc = 0;
+        double sx = 0, sy = 0, sc = 0, sm = 0;
         int passed = 0;
         for (int k = 0; k < 16 && passed < needed; ++k) {
             if (passed == 0 && (k == 8 || (k == 4 && s.r < 5 * kSeed))) break;
             const int px = fx + kOrder[k][0], py = fy + kOrder[k][1];
             if (px < margin || py < margin || px >= smooth.cols - margin || py >= smooth.rows - margin) continue;
-            const double c = ringTest(smooth, px, py, o);
+            double mid = 0;
+            const double c = ringTest(smooth, px, py, o, &mid);
             if (c <= 0) continue;
             sx += px;
             sy += py;
             sc += c;
+            sm += mid;
             ++passed;
         }
-        if (passed >= needed) raw.push_back({cv::Point2d(sx / passed, sy / passed), sc / passed});
+        if (passed >= needed) raw.push_back({cv::Point2d(sx / passed, sy / passed), sc / passed, sm / passed});
     }
 
     // Clustering: candidates closer than a few pixels are one corner.
@@ -283,17 +292,19 @@ std::vector<Candidate> findCandidates(const cv::Mat& smooth, const cv::Mat& half
         int& s = slot[static_cast<size_t>(root)];
         if (s < 0) {
             s = static_cast<int>(merged.size());
-            merged.push_back({cv::Point2d(0, 0), 0});
+            merged.push_back({cv::Point2d(0, 0), 0, 0});
             count.push_back(0);
         }
         Candidate& m = merged[static_cast<size_t>(s)];
         m.p += raw[i].p * raw[i].contrast;
         m.contrast += raw[i].contrast;
+        m.mid += raw[i].mid;
         ++count[static_cast<size_t>(s)];
     }
     for (size_t i = 0; i < merged.size(); ++i) {
         merged[i].p *= 1.0 / merged[i].contrast;
         merged[i].contrast /= count[i];
+        merged[i].mid /= count[i];
     }
     return merged;
 }

@@ -9,11 +9,13 @@
 
 namespace keystone::vision::surface::detail {
 
-// A corner candidate: position (camera px) and the contrast between its
-// bright and dark sectors (grey levels).
+// A corner candidate: position (camera px), the contrast between its
+// bright and dark sectors and the level half-way between them (grey
+// levels).
 struct Candidate {
     cv::Point2d p;
     double contrast = 0;
+    double mid = 0;
 };
 
 // Scratch images of one detection, kept from one detection to the next on
@@ -50,8 +52,9 @@ std::vector<Candidate> findCandidates(const cv::Mat& smooth, const cv::Mat& half
 
 // Sun et al.'s ring test at pixel (x, y): the rings of radius r show four
 // dark/bright transitions, opposite sectors alike. Returns the contrast
-// (mean bright - mean dark over the rings that pass), 0 when it fails.
-double ringTest(const cv::Mat& smooth, int x, int y, const CheckerboardOptions& options);
+// (mean bright - mean dark over the rings that pass), 0 when it fails;
+// `mid`, when given, gets the level half-way between bright and dark.
+double ringTest(const cv::Mat& smooth, int x, int y, const CheckerboardOptions& options, double* mid = nullptr);
 // The cheap screen before the ring test: whether any one of the rings
 // (mid, max, min radius) around (x, y) passes. Run on the half-resolution
 // image with half the radii, it rejects most seeds of a textured background

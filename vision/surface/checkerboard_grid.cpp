@@ -31,14 +31,22 @@ double sample(const cv::Mat& img, double x, double y) {
     return (1 - fy) * ((1 - fx) * r0[x0] + fx * r0[x0 + 1]) + fy * ((1 - fx) * r1[x0] + fx * r1[x0 + 1]);
 }
 
-// Whether the edge a-b has dark on one side and bright on the other.
+// Whether the edge a-b has dark on one side and bright on the other: the
+// two sides differ, and lie either side of the level half-way between dark
+// and bright at the two corners (a diagonal across a square shaded by a
+// fold differs from side to side too, but both its sides are bright, or
+// both dark).
 bool sidesDiffer(const cv::Mat& smooth, const Candidate& a, const Candidate& b) {
     const cv::Point2d d = b.p - a.p;
     const cv::Point2d n(-d.y * 0.22, d.x * 0.22);
     double diffs[3];
     for (int k = 0; k < 3; ++k) {
-        const cv::Point2d m = a.p + d * (0.25 * (k + 1));
-        diffs[k] = sample(smooth, m.x + n.x, m.y + n.y) - sample(smooth, m.x - n.x, m.y - n.y);
+        const double t = 0.25 * (k + 1);
+        const cv::Point2d m = a.p + d * t;
+        const double left = sample(smooth, m.x + n.x, m.y + n.y), right = sample(smooth, m.x - n.x, m.y - n.y);
+        const double mid = (1 - t) * a.mid + t * b.mid;
+        if ((left - mid) * (right - mid) >= 0) return false;
+        diffs[k] = left - right;
     }
     const double need = 0.3 * std::min(a.contrast, b.contrast);
     for (const double v : diffs)
