@@ -31,7 +31,7 @@ renderer's warp to an image.
 	ISP, JPEG, rolling shutter, DLP colour sequence, room light, lens,
 	distance and angles).
 
-*envelope* [*--out* _DIR_] [*--quick*] [*--frames* _N_] [*--jobs* _N_] [*--only* _TEXT_] [*--effects* _SPEC_ [*--scenario* _NAME_]]
+*envelope* [*--out* _DIR_] [*--quick*] [*--frames* _N_] [*--jobs* _N_] [*--only* _TEXT_] [*--effects* _SPEC_ [*--scenario* _NAME_]] [*--trace* _FILE_]
 	Sweep the planar tracker over its operating envelope, one knob at a
 	time from a nominal point plus combined worst cases and cells outside
 	the promise, and write envelope.md, .csv, .json and .png into _DIR_.
@@ -39,6 +39,8 @@ renderer's warp to an image.
 	*--jobs* the cells run at once, *--only* runs just the cells whose
 	label or effects contain _TEXT_, *--effects* one cell of the given
 	effects (as *sim --effects*) on *--scenario* (default hold).
+	*--trace* writes one JSON line per frame of every cell to _FILE_
+	(state, corner and angle error against the truth, sides seen).
 
 *detect-checkerboard* _IMAGE_ *--inner* _COLSxROWS_ [*--json*] [*--draw* _OUT.png_]
 	Find the checkerboard's inner corners in _IMAGE_ and label them,

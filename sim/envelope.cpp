@@ -119,16 +119,30 @@ EnvelopeResult runEnvelopeCell(const EnvelopeCell& cell, int frames, unsigned lo
         const auto start = std::chrono::steady_clock::now();
         const vision::TrackResult result = tracker.process(frame, scene.timestamp(i));
         ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count());
+        EnvelopeFrame& f = r.trace.emplace_back();
+        f.frame = i;
+        f.ms = ms.back();
+        f.sidesSeen = result.sidesSeen;
+        f.residualPx = result.residualPx;
+        f.filterScore = result.filterScore;
+        const bool tracking = result.state == vision::TrackState::Tracking && result.plane && result.correction;
+        const vision::Plane truth = scene.truthPlane(i);
+        const RectangleQuality q =
+            tracking ? rectangleQuality(pair, truth, result.correction->prewarp, cfg.contentWidth, cfg.contentHeight,
+                                        cfg.greenFramePx)
+                     : RectangleQuality{};
+        if (tracking) {
+            f.tracking = true;
+            f.cornerErrorPx = cornerErrorPx(pair, *result.plane, truth);
+            f.angleErrorDeg = q.valid ? q.maxAngleErrorDeg : 90.0;
+        }
         if (i < skip) continue;
         ++r.judged;
-        if (result.state != vision::TrackState::Tracking || !result.plane || !result.correction) continue;
+        if (!tracking) continue;
         ++r.tracked;
-        const vision::Plane truth = scene.truthPlane(i);
-        const double e = cornerErrorPx(pair, *result.plane, truth);
+        const double e = f.cornerErrorPx;
         corner.push_back(e);
         if (e > 2.0) ++r.wrongLocks;
-        const RectangleQuality q = rectangleQuality(pair, truth, result.correction->prewarp, cfg.contentWidth,
-                                                    cfg.contentHeight, cfg.greenFramePx);
         angle.push_back(q.valid ? q.maxAngleErrorDeg : 90.0);
         aspect.push_back(q.valid ? q.aspectError : 1.0);
         r.areaMin = std::min(r.areaMin, q.valid ? q.areaRatio : 0.0);

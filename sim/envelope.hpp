@@ -17,8 +17,19 @@ struct EnvelopeCell {
     bool promised = true;  // inside the envelope the README promises
 };
 
+// One tracked frame of a cell, for `keystone-tool envelope --trace`.
+struct EnvelopeFrame {
+    int frame = 0;
+    bool tracking = false;
+    double cornerErrorPx = -1;  // against the truth; -1 when not tracking
+    double angleErrorDeg = -1;  // of the content rectangle; -1 when not tracking
+    int sidesSeen = 0;
+    double residualPx = 0, filterScore = 0, ms = 0;
+};
+
 struct EnvelopeResult {
     EnvelopeCell cell;
+    std::vector<EnvelopeFrame> trace;  // every frame, judged or not
     int frames = 0, judged = 0, tracked = 0;
     int greenFramePx = 0;
     double frameCameraPx = 0;   // the green frame's nominal width in camera pixels

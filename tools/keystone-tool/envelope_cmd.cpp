@@ -141,6 +141,22 @@ cv::Mat picture(const std::vector<sim::EnvelopeResult>& results) {
     return img;
 }
 
+// One JSON object per frame of every cell: what the tracker did and how far
+// it was from the truth.
+std::string traceLines(const std::vector<sim::EnvelopeResult>& results) {
+    std::ostringstream o;
+    for (const auto& r : results)
+        for (const auto& f : r.trace)
+            o << nlohmann::json{{"cell", r.cell.label},     {"frame", f.frame},
+                                {"state", f.tracking ? "tracking" : "searching"},
+                                {"corner_error_px", f.cornerErrorPx}, {"angle_error_deg", f.angleErrorDeg},
+                                {"sides", f.sidesSeen},      {"residual_px", f.residualPx},
+                                {"filter_score", f.filterScore}, {"ms", f.ms}}
+                     .dump()
+              << "\n";
+    return o.str();
+}
+
 void writeText(const std::filesystem::path& path, const std::string& text) {
     const std::filesystem::path tmp = path.string() + ".tmp";
     {
@@ -157,7 +173,7 @@ void writeText(const std::filesystem::path& path, const std::string& text) {
 int runEnvelope(int argc, char** argv) {
     std::string out = "envelope-out";
     bool quick = false;
-    std::string only, effects, scenario = "hold";
+    std::string only, effects, scenario = "hold", trace;
     int frames = 0, jobs = 1;
     for (int i = 1; i < argc; ++i) {
         const std::string arg = argv[i];
@@ -172,9 +188,10 @@ int runEnvelope(int argc, char** argv) {
         else if (arg == "--only") only = value();
         else if (arg == "--effects") effects = value();
         else if (arg == "--scenario") scenario = value();
+        else if (arg == "--trace") trace = value();
         else if (arg == "--help" || arg == "-h") {
             std::printf("usage: keystone-tool envelope [--out DIR] [--quick] [--frames N] [--jobs N] [--only TEXT]\n"
-                        "                             [--effects SPEC [--scenario NAME]]\n");
+                        "                             [--effects SPEC [--scenario NAME]] [--trace FILE]\n");
             return 0;
         } else throw std::invalid_argument("unknown argument '" + arg + "'");
     }
@@ -218,6 +235,7 @@ int runEnvelope(int argc, char** argv) {
     writeText(dir / "envelope.md", markdown(results));
     writeText(dir / "envelope.csv", csv(results));
     writeText(dir / "envelope.json", json(results).dump(1) + "\n");
+    if (!trace.empty()) writeText(trace, traceLines(results));
     if (!cv::imwrite((dir / "envelope.png").string(), picture(results)))
         throw std::runtime_error("Failed to write " + (dir / "envelope.png").string());
     int met = 0, promised = 0, metPromised = 0;
