@@ -467,10 +467,14 @@ bool EdgeRefiner::fit(PlaneState* state, int iterations) {
 }
 
 RefineResult EdgeRefiner::refine(const cv::Mat& bgr, const PlaneState& initial) {
+    return refine(bgr, initial, config_.searchPx);
+}
+
+RefineResult EdgeRefiner::refine(const cv::Mat& bgr, const PlaneState& initial, double searchPx) {
     RefineResult result;
     result.state = initial;
     PlaneState s = initial;
-    const bool haveFirst = observe(bgr, s, config_.searchPx) >= 12;
+    const bool haveFirst = observe(bgr, s, std::min(searchPx, config_.searchPx)) >= 12;
     // The chroma leak is the camera's: followed over frames, it says whether
     // the next frames' edges are located in the luma.
     if (haveFirst) {

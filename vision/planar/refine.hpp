@@ -46,6 +46,11 @@ struct RefineConfig {
     int pointsPerSide = 96;
     double searchPx = 6.0;       // first pass: how far along the normal to look, camera px
     double finalSearchPx = 2.0;  // second pass, around the first pass's fit
+    // First pass while tracking: the filter's estimate is within a pixel or
+    // so, and a wider search reaches green that is not the frame (the band
+    // cast onto a hand in front of the wall, parallax-shifted by several
+    // pixels along a side).
+    double trackSearchPx = 2.5;
     double minStep = 0.05;       // linear-light green excess step an edge needs (0..1)
     // Of R+B across the edge, relative: a green object (R+B near nothing
     // under it) fails by far. Chroma subsampling (MJPEG, NV12, YUYV) leaks
@@ -92,7 +97,9 @@ class EdgeRefiner {
 public:
     EdgeRefiner(const ProCamPair& pair, RefineConfig config);
 
+    // `searchPx`: the first pass's range (default `RefineConfig::searchPx`).
     RefineResult refine(const cv::Mat& bgr, const PlaneState& initial);
+    RefineResult refine(const cv::Mat& bgr, const PlaneState& initial, double searchPx);
 
 private:
     // R+B (linear) under the band and outside it, and the green step

@@ -1,6 +1,8 @@
 #include "vision/planar/tracker.hpp"
 
+#include <algorithm>
 #include <bit>
+#include <cmath>
 
 #include "vision/homography.hpp"
 #include "vision/region.hpp"
@@ -106,7 +108,19 @@ std::optional<PlaneState> PlanarTracker::search(const cv::Mat& bgr) {
     return std::nullopt;
 }
 
+double PlanarTracker::jumpPx(const PlaneState& s) const {
+    const Eigen::Matrix3d a = planeInducedHomography(pair_, lastState_.toPlane());
+    const Eigen::Matrix3d b = planeInducedHomography(pair_, s.toPlane());
+    const double W = pair_.projector.width, H = pair_.projector.height;
+    double worst = 0;
+    for (const Eigen::Vector2d& xp : {Eigen::Vector2d(-0.5, -0.5), Eigen::Vector2d(W - 0.5, -0.5),
+                                      Eigen::Vector2d(W - 0.5, H - 0.5), Eigen::Vector2d(-0.5, H - 0.5)})
+        worst = std::max(worst, (applyHomography(a, xp) - applyHomography(b, xp)).norm());
+    return std::isfinite(worst) ? worst : 1e9;
+}
+
 void PlanarTracker::finish(const PlaneState& s, double timestamp, TrackResult* out) {
+    lastState_ = s;
     const double dt = haveTimestamp_ ? timestamp - lastTimestamp_ : 0;
     out->state = TrackState::Tracking;
     out->plane = s.toPlane();
@@ -137,12 +151,13 @@ TrackResult PlanarTracker::process(const cv::Mat& bgr, double timestamp) {
         const FilterScore score = filter_->update(edges_.dilatedView());
         const PlaneState estimate = filter_->estimate();
         filter_->resample();
-        const RefineResult refined = refiner_.refine(bgr, estimate);
+        const RefineResult refined = refiner_.refine(bgr, estimate, config_.refine.trackSearchPx);
         const bool banded = refined.sideGaps[1] >= 2 && refined.sideGaps[3] >= 2;
         bandedHistory_ = ((bandedHistory_ << 1) | (banded ? 1u : 0u)) & 0xffu;
         out.exposureInterference = std::popcount(bandedHistory_) >= 5;
         const bool good = refined.ok && refined.fraction >= config_.minInlierFraction &&
-                          refined.minSideFraction >= config_.trackSideFraction;
+                          refined.minSideFraction >= config_.trackSideFraction &&
+                          jumpPx(refined.state) <= config_.maxJumpPx;
         out.filterScore = score.best;
         if (good) {
             // The refinement is a far sharper measurement than the edge-hit

@@ -49,6 +49,12 @@ struct TrackerConfig {
     double lockSideFraction = 0.5;
     double lockRmsPx = 0.5;
     double trackSideFraction = 0.25;
+    // While tracking, a refined plane that moves a corner of the frame's
+    // image by more than this from the last frame's plane is not taken: the
+    // frame's image moves by parallax alone (the rig is rigid), a fraction
+    // of a pixel a frame even on a fast pan, so such a jump is a side caught
+    // on other green (the band on a hand in front of the wall).
+    double maxJumpPx = 1.5;
     int lockCandidates = 4;  // detector quadrangles verified per searching frame
     // Without a verified quadrangle, plane hypotheses from three sides
     // (vision/planar/partial_frame.hpp), verified the same way.
@@ -112,6 +118,9 @@ private:
     // The checks a refined plane passes before it may drive the picture.
     bool verified(const RefineResult& r) const;
     void finish(const PlaneState& s, double timestamp, TrackResult* out);
+    // Largest move of a corner of the frame's image from the last tracked
+    // plane to `s`, camera px.
+    double jumpPx(const PlaneState& s) const;
 
     ProCamPair pair_;
     TrackerConfig config_;
@@ -120,6 +129,7 @@ private:
     EdgeRefiner refiner_;
     PlaneSmoother smoother_;
     std::optional<Correction> lastCorrection_;
+    PlaneState lastState_;  // the plane the last tracking frame gave
     TrackState state_ = TrackState::Searching;
     int badFrames_ = 0;
     unsigned bandedHistory_ = 0;  // one bit a frame, newest lowest: the band seen only in bands of rows
