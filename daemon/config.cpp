@@ -11,6 +11,7 @@
 #include "daemon/content.hpp"
 #include "drivers/files.hpp"
 #include "drivers/kms_choice.hpp"
+#include "sim/effects.hpp"
 
 namespace keystone::daemon {
 
@@ -219,6 +220,16 @@ Config parseConfig(const std::string& text, const std::string& path) {
                            c.simLockstep = *v == "lockstep";
                        }},
                       {"noise", r.number(&c.simNoise, 0, 100)},
+                      {"effects", [&](const toml::node& n, const std::string& key) {
+                           const auto v = n.value<std::string>();
+                           if (!v) r.fail(n, key, "must be a string of effects, e.g. \"knock_yaw=0.3,jpeg=70\"");
+                           try {
+                               (void)sim::parseEffects(*v);
+                           } catch (const std::invalid_argument& e) {
+                               r.fail(n, key, e.what());
+                           }
+                           c.simEffects = *v;
+                       }},
                       {"seed", [&](const toml::node& n, const std::string& key) {
                            if (!n.is_integer() || *n.value<int64_t>() < 0) r.fail(n, key, "must be a non-negative integer");
                            c.simSeed = static_cast<uint64_t>(*n.value<int64_t>());
@@ -372,6 +383,7 @@ drivers::SimSourceOptions simSourceOptions(const Config& config) {
     o.scenarioOptions.frames = config.simFrames;
     o.scenarioOptions.noiseSigma = config.simNoise;
     o.scenarioOptions.seed = config.simSeed;
+    o.scenarioOptions.effects = config.simEffects;
     o.loop = config.simLoop;
     return o;
 }

@@ -67,6 +67,7 @@ struct Config {
     bool simLoop = true;
     double simNoise = 2.0;
     uint64_t simSeed = 1;
+    std::string simEffects;  // the scenario's effects and knobs (sim/effects.hpp), e.g. "knock_yaw=0.3"
     // realtime: the simulated camera keeps the wall clock and ticks the
     // daemon could not process are dropped, as a real camera's would be;
     // lockstep: the simulated world waits for the daemon, one frame per

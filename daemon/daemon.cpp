@@ -610,6 +610,7 @@ void Daemon::onSecond() {
                         {"frames_dropped", framesDropped_},
                         {"ms", lastMs_},
                         {"clients", server_->clientCount()}});
+    checkDrift();
     publishStatus();
     second_.setTime(now + 1000000);
     second_.oneshot();

@@ -130,6 +130,11 @@ private:
     bool liveOutput(ProjectorFrame& out);
     void liveStatus(nlohmann::json& j) const;
     void solveLive();
+    // The calibration check and `calibrate refine`
+    // (daemon/calibration_refine.cpp).
+    void driftStatus(nlohmann::json& j) const;
+    void checkDrift();  // once a second: logs and reports a change of verdict
+    std::optional<nlohmann::json> calibrateRefine(const Request& request, RequestContext& context);
     // The file or directory a request names: the descriptor it passed, or
     // (root and the daemon's user only) nullptr and the path in `*path`. An
     // error reply when neither may be used.
@@ -200,6 +205,8 @@ private:
     bool stateWriting_ = false;
     bool stateDirty_ = false;
     uint64_t recordDropped_ = 0;  // frames the recordings so far could not keep
+    bool driftSuspect_ = false;   // the calibration check's last verdict
+    bool refining_ = false;       // a refined calibration is being written
 
     // Last, so it goes first: queued writes finish and completions (which
     // use the members above) are discarded before anything else is torn

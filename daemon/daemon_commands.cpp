@@ -69,6 +69,7 @@ std::optional<nlohmann::json> Daemon::handle(const Request& request, RequestCont
         case Command::Record:
             return record(request, context);
         case Command::Calibrate:
+            if (request.calibrate == "refine") return calibrateRefine(request, context);
             if (request.calibrate != "surface") return calibrateLive(request, context);
             [[fallthrough]];
         case Command::Mode:
@@ -110,6 +111,7 @@ nlohmann::json Daemon::status() const {
     if (!frameSizeProblem_.empty()) j["frame_size_error"] = frameSizeProblem_;
     surfaceStatus(j);
     liveStatus(j);
+    driftStatus(j);
     if (frameErrors_) j["frame_errors"] = {{"count", frameErrors_}, {"last", frameErrorText_}};
     // The camera's exposure beats against the projector's colour sequence
     // (green seen in bands of rows): a longer exposure, or one a multiple of

@@ -235,10 +235,14 @@ ParseResult parseRequest(std::string_view line) {
             if (auto e = nonEmptyString(j, "what", &request.calibrate)) return *e;
             if (request.calibrate == "projector" || request.calibrate == "camera" || request.calibrate == "abort")
                 return parseLiveCalibration(j, cmd, std::move(request));
+            if (request.calibrate == "refine") {  // R and t from the tracked frames: no arguments
+                if (auto e = onlyKeys(j, cmd, {"what"})) return *e;
+                break;
+            }
             if (auto e = onlyKeys(j, cmd, {"what", "image", "camera", "inner", "fd"})) return *e;
             if (auto e = passedFd(j, &request.passedFd)) return *e;
             if (request.calibrate != "surface")
-                return bad("'what' must be 'surface', 'projector', 'camera' or 'abort'");
+                return bad("'what' must be 'surface', 'projector', 'camera', 'refine' or 'abort'");
             if (j.contains("image")) {
                 if (auto e = nonEmptyString(j, "image", &request.image)) return *e;
             } else if (request.passedFd) {

@@ -36,7 +36,9 @@ public:
     void skip(uint64_t frames);
 
     const sim::Scenario& scenario() const { return scenario_; }
-    const vision::ProCamPair& calibration() const { return scenario_.rig.pair(); }
+    // The board's calibration (not the rig's true pair when its camera was
+    // knocked since).
+    const vision::ProCamPair& calibration() const { return scenario_.calibrationPair(); }
 
 private:
     SimSourceOptions options_;

@@ -36,6 +36,12 @@ const Known kKnown[] = {
     {"pitch", "pitch=DEG: mean pitch to the wall"},
     {"frame_px", "frame_px=N: green frame width in camera pixels (converted to projector pixels)"},
     {"green_px", "green_px=N: green frame width in projector pixels (default 12)"},
+    {"knock_yaw", "knock_yaw=DEG: the camera turned right on its mount since calibration (the true pair, not the file's)"},
+    {"knock_pitch", "knock_pitch=DEG: the camera tilted up on its mount since calibration"},
+    {"knock_roll", "knock_roll=DEG: the camera rolled on its mount since calibration"},
+    {"knock_x", "knock_x=MM: the camera moved right on its mount since calibration"},
+    {"knock_y", "knock_y=MM: the camera moved down on its mount since calibration"},
+    {"knock_z", "knock_z=MM: the camera moved forward on its mount since calibration"},
     {"exposure", "exposure=MS: exposure time; the wall moves during it (motion blur)"},
     {"readout", "readout=MS: rolling shutter, first row to last row"},
     {"time_samples", "time_samples=N: moments sampled over the exposure (default 8)"},
@@ -129,11 +135,19 @@ void applyGeometry(Geometry& g, const std::string& name, const std::string& valu
     else if (name == "pitch") g.pitchDeg = inRange(name, value, -60, 60);
     else if (name == "frame_px") g.frameCameraPx = inRange(name, value, 0.3, 100);
     else if (name == "green_px") g.greenFramePx = static_cast<int>(inRange(name, value, 1, 100));
+    // Pitch up is a turn about -x (y points down); yaw right about +y.
+    else if (name == "knock_pitch") g.knockDeg.x() = -inRange(name, value, -10, 10);
+    else if (name == "knock_yaw") g.knockDeg.y() = inRange(name, value, -10, 10);
+    else if (name == "knock_roll") g.knockDeg.z() = inRange(name, value, -10, 10);
+    else if (name == "knock_x") g.knockMm.x() = inRange(name, value, -50, 50);
+    else if (name == "knock_y") g.knockMm.y() = inRange(name, value, -50, 50);
+    else if (name == "knock_z") g.knockMm.z() = inRange(name, value, -50, 50);
 }
 
 bool isGeometry(const std::string& name) {
     static const char* const kNames[] = {"size", "fov", "k1", "k2", "offset", "baseline", "turn",
-                                         "distance", "yaw", "pitch", "frame_px", "green_px"};
+                                         "distance", "yaw", "pitch", "frame_px", "green_px",
+                                         "knock_yaw", "knock_pitch", "knock_roll", "knock_x", "knock_y", "knock_z"};
     for (const char* n : kNames)
         if (name == n) return true;
     return false;
@@ -217,7 +231,7 @@ vision::ProCamPair makePair(int cameraWidth, int cameraHeight, const Geometry& g
 void applyEffects(Scenario& scene, const std::string& spec) {
     const EffectList list = parseEffects(spec);
     const Geometry& g = list.geometry;
-    if (g.changesPair() || g.distanceM || g.yawDeg || g.pitchDeg || g.frameCameraPx || g.greenFramePx)
+    if (g.changesPair() || g.distanceM || g.yawDeg || g.pitchDeg || g.frameCameraPx || g.greenFramePx || g.knocked())
         throw std::invalid_argument("geometry knobs (" + spec + ") must be given when the scenario is made");
     applyEffects(scene, list.effects);
     if (!scene.effects.empty()) scene.effects += ",";

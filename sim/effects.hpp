@@ -13,6 +13,8 @@
 #include <utility>
 #include <vector>
 
+#include <Eigen/Core>
+
 #include "vision/camera.hpp"
 
 namespace keystone::sim {
@@ -30,6 +32,14 @@ struct Geometry {
     std::optional<double> yawDeg, pitchDeg;        // yaw=, pitch=: the trajectory's mean angles to the wall
     std::optional<double> frameCameraPx;           // frame_px=N: green frame width in camera pixels (nominal)
     std::optional<int> greenFramePx;               // green_px=N: green frame width in projector pixels
+    // knock_yaw=, knock_pitch=, knock_roll= (DEG) and knock_x=, knock_y=,
+    // knock_z= (MM): the camera knocked on its mount after the board was
+    // calibrated. The rig's true pair is turned and shifted
+    // (vision::turnCamera); the calibration it writes and gives the daemon
+    // is the board's as calibrated.
+    Eigen::Vector3d knockDeg = Eigen::Vector3d::Zero();  // about the camera's x (pitch up), y (yaw right), z (roll)
+    Eigen::Vector3d knockMm = Eigen::Vector3d::Zero();   // the camera's centre moved, camera frame
+    bool knocked() const { return !knockDeg.isZero() || !knockMm.isZero(); }
 
     bool changesPair() const { return cameraWidth || hfovDeg || k1 || k2 || offsetPercent || baselineM || cameraTurnDeg; }
 };

@@ -22,6 +22,7 @@
 #include "sim/effects.hpp"
 #include "sim/random.hpp"
 #include "sim/scenario.hpp"
+#include "vision/planar/calibration_drift.hpp"
 
 namespace keystone::sim {
 
@@ -296,8 +297,15 @@ Scenario makeScenario(const std::string& name, const ScenarioOptions& options) {
         optics.exposureMs = 8;
         optics.timeSamples = 4;
     }
+    // A knocked camera: the rig renders with the turned pair, the board's
+    // file keeps the calibrated one.
+    std::optional<vision::ProCamPair> calibration;
+    if (g.knocked()) {
+        calibration = pair;
+        pair = vision::turnCamera(pair, g.knockDeg * kDeg, g.knockMm * 1e-3);
+    }
     Scenario scene{name, Rig(std::move(pair), std::move(surface), look, optics), std::move(poses), frameRate,
-                   greenFramePx, testContent(), options.seed, {}, {}, {}, {}};
+                   greenFramePx, testContent(), options.seed, {}, {}, {}, {}, std::move(calibration)};
     scene.trajectory = std::move(trajectory);
     applyEffects(scene, effects.effects);
     scene.effects = options.effects;

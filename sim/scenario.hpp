@@ -4,6 +4,7 @@
 #pragma once
 
 #include <functional>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -41,6 +42,11 @@ struct Scenario {
     std::vector<double> frameTimes;
     std::vector<double> timestamps;
     std::string effects;  // the effects applied, as given (written to scene.yml)
+    // The calibration the board has (written to calibration.yml, given to
+    // the daemon); empty: the rig's own pair. It differs from the rig's
+    // when the camera was knocked since (the knock_* knobs).
+    std::optional<vision::ProCamPair> calibration;
+    const vision::ProCamPair& calibrationPair() const { return calibration ? *calibration : rig.pair(); }
 
     int frameCount() const { return static_cast<int>(wallPoses.size()); }
     double frameTime(int i) const;

@@ -99,7 +99,7 @@ void writeScene(const Scenario& scenario, const std::string& dir) {
     fs::create_directories(frames, ec);
     if (ec) throw std::runtime_error("Failed to create " + frames.string() + ": " + ec.message());
 
-    writeCalibration(scenario.rig.pair(), root / "calibration.yml");
+    writeCalibration(scenario.calibrationPair(), root / "calibration.yml");
     writeSceneInfo(scenario, root / "scene.yml");
 
     const fs::path truthPath = root / "truth.jsonl";

@@ -15,6 +15,7 @@
 
 #include <algorithm>
 #include <cerrno>
+#include <cmath>
 #include <cstdio>
 #include <cstring>
 #include <ctime>
@@ -54,6 +55,8 @@ void usage(FILE* out) {
                  "                                poses; prints the guidance; solves and stores calibration.yml\n"
                  "                                (--record keeps the session for keystone-tool calibrate-procam)\n"
                  "  calibrate abort               stop a live calibration, keeping the calibration in use\n"
+                 "  calibrate refine              re-estimate R and t of calibration.yml from the tracked wall\n"
+                 "                                poses (status says when the calibration is suspect)\n"
                  "files and directories are opened with your rights and passed to the daemon;\n"
                  "a refused connection (daemon busy or restarting) is retried for --retry SECONDS (2)\n"
                  "exit status: 0 ok, 1 error reply or unopenable file, 2 usage, 3 cannot connect\n");
@@ -215,6 +218,13 @@ void printStatus(const json& r) {
     std::printf("calibrated: %s\n", r.value("calibrated", false) ? "yes" : "no");
     if (r.contains("calibration_error"))
         std::printf("            %s\n", r["calibration_error"].get<std::string>().c_str());
+    if (r.contains("calibration") && r.contains("calibration_check")) {
+        const json& c = r["calibration_check"];
+        std::printf("check:      %s over %d frames: camera turned %.3f deg, shifted %.2f mm against the calibration%s\n",
+                    r["calibration"].get<std::string>().c_str(), c.value("frames", 0), c.value("rotation_deg", 0.0),
+                    c.value("translation_mm", 0.0),
+                    r["calibration"] == "suspect" ? " (keystonectl calibrate refine)" : "");
+    }
     if (r.contains("recording") && r["recording"].is_object())
         std::printf("recording:  %s (%llu frames)\n", r["recording"].value("dir", "?").c_str(),
                     static_cast<unsigned long long>(r["recording"].value("frames", 0ull)));
@@ -252,6 +262,13 @@ void printHuman(const std::string& cmd, const json& r) {
                     "%.3f px max; fit %.3f camera px RMS; stored in %s\n",
                     r.value("poses", 0), r.value("points", 0), r.value("held_out_mean_px", 0.0),
                     r.value("held_out_max_px", 0.0), r.value("fit_rms_camera_px", 0.0), r.value("file", "?").c_str());
+    } else if (cmd == "calibrate" && r.contains("residual_after_px")) {
+        std::printf("R and t refined from %d wall poses: residual %.3f -> %.3f px; camera turned %.3f deg, shifted "
+                    "%.2f mm; stored in %s\n",
+                    r.value("frames", 0), r.value("residual_before_px", 0.0), r.value("residual_after_px", 0.0),
+                    std::hypot(r["turn_deg"][0].get<double>(), r["turn_deg"][1].get<double>(), r["turn_deg"][2].get<double>()),
+                    std::hypot(r["shift_mm"][0].get<double>(), r["shift_mm"][1].get<double>(), r["shift_mm"][2].get<double>()),
+                    r.value("file", "?").c_str());
     } else if (cmd == "calibrate") {
         const nlohmann::json each = r.contains("projectors") ? r["projectors"] : nlohmann::json::array({r});
         for (const auto& p : each)
@@ -368,6 +385,12 @@ int main(int argc, char** argv) {
             return kUsage;
         }
         request["mode"] = args[1];
+    } else if (cmd == "calibrate" && args.size() == 2 && args[1] == "refine") {
+        if (!image.empty() || !inner.empty() || !viewerCamera.empty() || !card.empty() || !recordDir.empty()) {
+            std::fprintf(stderr, "keystonectl: calibrate refine takes no options\n");
+            return kUsage;
+        }
+        request["what"] = args[1];
     } else if (cmd == "calibrate" && args.size() == 2 && (args[1] == "projector" || args[1] == "abort")) {
         request["what"] = args[1];
         if (!image.empty() || !inner.empty() || !viewerCamera.empty() ||

@@ -94,18 +94,22 @@ public:
 
     RefineResult refine(const cv::Mat& bgr, const PlaneState& initial);
 
+    struct Observation {
+        Eigen::Vector2d point;  // undistorted camera pixels
+        int side;
+        int line;  // index into projectorLines(): 2 side for the outer edge, 2 side + 1 for the band's centre
+    };
+    // After a refine() that returned ok: the points of its last fit.
+    const std::vector<Observation>& observations() const { return observations_; }
+    // The lines the observations lie on, homogeneous, projector pixels.
+    const std::array<Eigen::Vector3d, 8>& projectorLines() const { return sideLines_; }
+
 private:
     // R+B (linear) under the band and outside it, and the green step
     // between them, for the albedo test.
     struct AlbedoCheck {
         double band = 0, outside = 0, greenStep = 0;
     };
-    struct Observation {
-        Eigen::Vector2d point;  // undistorted camera pixels
-        int side;
-        int line;  // index into lines_: 2 side for the outer edge, 2 side + 1 for the band's centre
-    };
-
     // Finds the edge along the predicted sides; returns the number found.
     void countGaps(RefineResult* result) const;
     int observe(const cv::Mat& bgr, const PlaneState& state, double searchPx);

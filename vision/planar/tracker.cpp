@@ -60,8 +60,10 @@ PlanarTracker::PlanarTracker(const ProCamPair& pair, const TrackerConfig& config
       edges_(config.edges),
       filter_(makeFilterCore(pair, config.filter, config.scalar)),
       refiner_(pair, refineConfigFor(config)),
-      smoother_(config.smoothing) {
+      smoother_(config.smoothing),
+      drift_(pair, refiner_.projectorLines(), config.drift) {
     edges_.setFrameWidth(expectedFrameWidthPx(pair, config.greenFramePx));
+    driftPoints_.reserve(static_cast<size_t>(8 * config.refine.pointsPerSide));
 }
 
 bool PlanarTracker::verified(const RefineResult& r) const {
@@ -152,6 +154,11 @@ TrackResult PlanarTracker::process(const cv::Mat& bgr, double timestamp) {
             out.edgePoints = refined.points;
             out.residualPx = refined.rmsPx;
             out.sidesSeen = refined.sidesSeen;
+            if (config_.drift.enabled) {
+                driftPoints_.clear();
+                for (const auto& o : refiner_.observations()) driftPoints_.push_back({o.point, o.line});
+                drift_.add(driftPoints_, refined.state);
+            }
         }
         if (!good || score.best < config_.lossScore) ++badFrames_;
         else badFrames_ = 0;

@@ -8,6 +8,7 @@
 #include <opencv2/core.hpp>
 
 #include "vision/camera.hpp"
+#include "vision/planar/calibration_drift.hpp"
 #include "vision/planar/detector.hpp"
 #include "vision/planar/green_edges.hpp"
 #include "vision/planar/partial_frame.hpp"
@@ -54,6 +55,9 @@ struct TrackerConfig {
     // (vision/planar/partial_frame.hpp), verified the same way.
     bool threeSideSearch = true;
     PartialFrameConfig partial;
+    // Whether the calibration still fits the tracked frames
+    // (vision/planar/calibration_drift.hpp).
+    DriftConfig drift;
     // Move the particle cloud onto each frame's refined plane (off only to
     // check that the tests notice a filter that does not follow).
     bool shiftFilterOntoRefinement = true;
@@ -106,6 +110,8 @@ public:
     TrackState state() const { return state_; }
     const ProCamPair& pair() const { return pair_; }
     const TrackerConfig& config() const { return config_; }
+    // The calibration check over the tracked frames.
+    const CalibrationDrift& drift() const { return drift_; }
 
 private:
     std::optional<PlaneState> search(const cv::Mat& bgr);
@@ -119,6 +125,8 @@ private:
     std::unique_ptr<FilterCore> filter_;
     EdgeRefiner refiner_;
     PlaneSmoother smoother_;
+    CalibrationDrift drift_;
+    std::vector<DriftPoint> driftPoints_;  // the refined frame's points, for drift_
     std::optional<Correction> lastCorrection_;
     TrackState state_ = TrackState::Searching;
     int badFrames_ = 0;
