@@ -15,6 +15,18 @@
 #include <gbm.h>
 #endif
 
+#if defined(__SANITIZE_ADDRESS__)
+#define KEYSTONE_LEAK_CHECKED 1
+#elif defined(__has_feature)
+#if __has_feature(address_sanitizer)
+#define KEYSTONE_LEAK_CHECKED 1
+#endif
+#endif
+#ifdef KEYSTONE_LEAK_CHECKED
+#include <dlfcn.h>
+#include <link.h>
+#endif
+
 namespace keystone::gl {
 
 std::string eglErrorText() {
@@ -62,6 +74,28 @@ bool hasToken(const char* list, std::string_view name) {
 std::mutex gDisplayMutex;
 std::map<EGLDisplay, int> gDisplayRefs;
 
+#ifdef KEYSTONE_LEAK_CHECKED
+// The sanitized (Asan) build only: eglTerminate unloads Mesa's DRI driver
+// (swrast_dri.so for llvmpipe and softpipe, kms_swrast_dri.so, ...), and
+// the heap blocks its static data still pointed to (112 bytes in 2 blocks
+// after the first draw, Mesa 22.3) are then reported by LeakSanitizer as
+// leaked at exit. No suppression can name them: Mesa is built without frame
+// pointers, so their allocation stacks end in garbage after calloc, and the
+// exact unwinder deadlocks inside llvmpipe. Keeping the loaded drivers
+// mapped (RTLD_NODELETE) keeps their statics visible to the leak check.
+void keepDriDriversMapped() {
+    std::vector<std::string> drivers;
+    dl_iterate_phdr(
+        [](dl_phdr_info* info, size_t, void* out) {
+            const std::string_view name = info->dlpi_name ? info->dlpi_name : "";
+            if (name.ends_with("_dri.so")) static_cast<std::vector<std::string>*>(out)->emplace_back(name);
+            return 0;
+        },
+        &drivers);
+    for (const auto& path : drivers) ::dlopen(path.c_str(), RTLD_NOW | RTLD_NOLOAD | RTLD_NODELETE);
+}
+#endif
+
 void acquireDisplay(EGLDisplay d) {
     std::lock_guard lock(gDisplayMutex);
     if (gDisplayRefs[d]++ > 0) return;
@@ -70,6 +104,9 @@ void acquireDisplay(EGLDisplay d) {
         gDisplayRefs.erase(d);
         fail("eglInitialize failed");
     }
+#ifdef KEYSTONE_LEAK_CHECKED
+    keepDriDriversMapped();
+#endif
 }
 
 void releaseDisplay(EGLDisplay d) {

@@ -31,7 +31,12 @@ if(CMAKE_CROSSCOMPILING_EMULATOR)
 elseif(CMAKE_BUILD_TYPE STREQUAL "Asan")
   # The sanitizers make the tests several times slower (the daemon's tests
   # know it themselves: __SANITIZE_ADDRESS__ in daemon_test_util.cpp).
-  set(keystone_test_environment TIMEOUT 1200)
+  # OpenCV's gphoto2 backend is left out: a cv::VideoCapture that fails to
+  # open a file (ContentSource.VideoPacesAndLoops) also probes gphoto2's
+  # camera drivers over USB, about 10 s under the sanitizers, and the
+  # drivers it loads and unloads again leak some 22 KB (libusb's device
+  # lists), which LeakSanitizer reports with stacks it cannot name.
+  set(keystone_test_environment ENVIRONMENT OPENCV_VIDEOIO_PRIORITY_GPHOTO2=0 TIMEOUT 1200)
 endif()
 
 # Every test carries its suite's name as its CTest label (test_planar, cli,
