@@ -256,7 +256,18 @@ CheckerboardDetection detectOnce(const Prepared& prep, cv::Size inner, const Che
     for (const auto& [key, p] : g.at) sp.push_back(spacing(g, key.first, key.second));
     std::nth_element(sp.begin(), sp.begin() + static_cast<ptrdiff_t>(sp.size() / 2), sp.end());
     const double medianSpacing = sp[sp.size() / 2];
-    const detail::Envelope envelope = detail::shadingEnvelope(ws.half, medianSpacing, ws);
+    // The envelope over the grid and a square and a window beyond it (the
+    // missed corners at its border, the refinement's patches).
+    double x0 = 1e18, y0 = 1e18, x1 = -1e18, y1 = -1e18;
+    for (const auto& [key, p] : g.at) {
+        x0 = std::min(x0, p.x);
+        y0 = std::min(y0, p.y);
+        x1 = std::max(x1, p.x);
+        y1 = std::max(y1, p.y);
+    }
+    const double reach = 1.5 * medianSpacing + 20;
+    const cv::Rect2d region(x0 - reach, y0 - reach, x1 - x0 + 2 * reach, y1 - y0 + 2 * reach);
+    const detail::Envelope envelope = detail::shadingEnvelope(ws.half, medianSpacing, region, ws);
     // The window: 0.3 x the distance to the nearest grid neighbour, at most
     // 12 px. On a board of small squares (median spacing under 20 px: a
     // dense board projected on a curtain) a defocused corner's blur reaches

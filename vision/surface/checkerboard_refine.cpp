@@ -22,7 +22,7 @@ Workspace& threadWorkspace() {
     return ws;
 }
 
-Envelope shadingEnvelope(const cv::Mat& half, double spacing, Workspace& ws) {
+Envelope shadingEnvelope(const cv::Mat& half, double spacing, const cv::Rect2d& region, Workspace& ws) {
     const cv::Mat* src = &half;
     double scale = 2;
     if (spacing >= 24) {
@@ -31,15 +31,24 @@ Envelope shadingEnvelope(const cv::Mat& half, double spacing, Workspace& ws) {
         scale = 4;
     }
     const int k = std::max(3, static_cast<int>(std::lround(spacing / scale)) | 1);
+    // Only over the region (and the filters' reach beyond it, so that its
+    // border is as if the whole image had been filtered).
+    const double reach = 2 * k + 2;
+    const cv::Rect roi = cv::Rect(cv::Point(static_cast<int>(std::floor(region.x / scale - reach)),
+                                            static_cast<int>(std::floor(region.y / scale - reach))),
+                                  cv::Point(static_cast<int>(std::ceil(region.br().x / scale + reach)),
+                                            static_cast<int>(std::ceil(region.br().y / scale + reach)))) &
+                         cv::Rect(0, 0, src->cols, src->rows);
+    const cv::Mat part = (*src)(roi.empty() ? cv::Rect(0, 0, src->cols, src->rows) : roi);
     const cv::Mat kernel = cv::getStructuringElement(cv::MORPH_RECT, {k, k});
-    cv::dilate(*src, ws.hi8, kernel);
-    cv::erode(*src, ws.lo8, kernel);
+    cv::dilate(part, ws.hi8, kernel);
+    cv::erode(part, ws.lo8, kernel);
     ws.hi8.convertTo(ws.hi, CV_32F);
     ws.lo8.convertTo(ws.lo, CV_32F);
     cv::blur(ws.hi, ws.hi, {k, k});
     cv::blur(ws.lo, ws.lo, {k, k});
     // pyrDown's pixel i covers full-resolution pixels scale*i .. scale*i + scale - 1.
-    return Envelope{&ws.lo, &ws.hi, scale, 0.5 * (scale - 1)};
+    return Envelope{&ws.lo, &ws.hi, scale, 0.5 * (scale - 1), roi.empty() ? cv::Point(0, 0) : roi.tl()};
 }
 
 namespace {
@@ -74,8 +83,8 @@ bool makePatch(const cv::Mat& smooth, const Envelope& env, int cx, int cy, int s
     float lo[2][2], hi[2][2];
     for (int b = 0; b < 2; ++b)
         for (int a = 0; a < 2; ++a) {
-            const double x = (cx + (a ? size : -size) - env.offset) / env.scale;
-            const double y = (cy + (b ? size : -size) - env.offset) / env.scale;
+            const double x = (cx + (a ? size : -size) - env.offset) / env.scale - env.origin.x;
+            const double y = (cy + (b ? size : -size) - env.offset) / env.scale - env.origin.y;
             lo[b][a] = bilinear(*env.lo, x, y);
             hi[b][a] = bilinear(*env.hi, x, y);
         }
@@ -84,12 +93,13 @@ bool makePatch(const cv::Mat& smooth, const Envelope& env, int cx, int cy, int s
         const float t = static_cast<float>(v) * inv;
         const float lo0 = lo[0][0] + t * (lo[1][0] - lo[0][0]), lo1 = lo[0][1] + t * (lo[1][1] - lo[0][1]);
         const float hi0 = hi[0][0] + t * (hi[1][0] - hi[0][0]), hi1 = hi[0][1] + t * (hi[1][1] - hi[0][1]);
-        const uchar* row = smooth.ptr<uchar>(cy - size + v) + (cx - size);
-        float* dst = norm + v * n;
+        const uchar* __restrict row = smooth.ptr<uchar>(cy - size + v) + (cx - size);
+        float* __restrict dst = norm + v * n;
         for (int u = 0; u < n; ++u) {
             const float s = static_cast<float>(u) * inv;
             const float l = lo0 + s * (lo1 - lo0), h = hi0 + s * (hi1 - hi0);
-            dst[u] = 255.0f * (static_cast<float>(row[u]) - l) / std::max(h - l, 1.0f);
+            const float range = h - l > 1.0f ? h - l : 1.0f;  // a select, so that the loop vectorises
+            dst[u] = 255.0f * (static_cast<float>(row[u]) - l) / range;
         }
     }
     for (int v = 1; v < n - 1; ++v) {
@@ -118,13 +128,23 @@ bool refineCorner(const cv::Mat& smooth, const Envelope& env, int half, cv::Poin
         const int cx = static_cast<int>(std::lround(p.x)), cy = static_cast<int>(std::lround(p.y));
         if (patch.n == 0 || std::abs(cx - patch.cx) > 2 || std::abs(cy - patch.cy) > 2)
             if (!makePatch(smooth, env, cx, cy, size, scratch, patch)) return false;
-        // The Gaussian weight is separable: one exponential per row and column.
+        // The Gaussian weight is separable, and along a row or column the
+        // ratio of neighbouring weights is itself geometric: three
+        // exponentials per axis instead of one per pixel.
         std::array<float, 64> wx, wy;  // NOLINT: written before read
-        for (int k = -half; k <= half; ++k) {
-            const double dx = cx + k - p.x, dy = cy + k - p.y;
-            wx[static_cast<size_t>(k + half)] = static_cast<float>(std::exp(-dx * dx / sigma2));
-            wy[static_cast<size_t>(k + half)] = static_cast<float>(std::exp(-dy * dy / sigma2));
-        }
+        const double step2 = std::exp(-2.0 / sigma2);
+        const auto gaussianRow = [&](double offset, std::array<float, 64>& w) {
+            // w(k) = exp(-(k - offset)^2 / sigma2) for k = -half .. half.
+            const double d0 = -half - offset;
+            double value = std::exp(-d0 * d0 / sigma2), ratio = std::exp(-(2 * d0 + 1) / sigma2);
+            for (int k = 0; k <= 2 * half; ++k) {
+                w[static_cast<size_t>(k)] = static_cast<float>(value);
+                value *= ratio;
+                ratio *= step2;
+            }
+        };
+        gaussianRow(p.x - cx, wx);
+        gaussianRow(p.y - cy, wy);
         // Sums in coordinates relative to the window's centre (cx, cy),
         // accumulated per column over the rows (element-wise, so the loop
         // vectorises), then over the columns.
@@ -162,7 +182,7 @@ bool refineCorner(const cv::Mat& smooth, const Envelope& env, int half, cv::Poin
         const double step = std::hypot(next.x - p.x, next.y - p.y);
         p = next;
         if (std::hypot(p.x - start.x, p.y - start.y) > half) return false;
-        if (step < 0.005) break;
+        if (step < 0.01) break;
     }
     return true;
 }
