@@ -184,7 +184,6 @@ std::string prepare(const cv::Mat& image, cv::Size inner, const CheckerboardOpti
     cv::pyrDown(ws.smooth, ws.half);
     out.smooth = &ws.smooth;
     out.half = &ws.half;
-    out.seeds = detail::findSeeds(ws.half, ws, options, inner.width * inner.height);
     return {};
 }
 
@@ -378,11 +377,20 @@ CheckerboardDetection detectCheckerboard(const cv::Mat& image, cv::Size inner, c
         d.reason = std::move(reason);
         return d;
     }
-    // The strict screen at half resolution can drop the odd weak corner of
-    // a board in low contrast; when it finds no board, the lenient screen,
-    // then the ring test on every seed, run on the same seeds (the extra
-    // cost falls on the images without a board).
-    CheckerboardDetection d;
+    // First the seeds at quarter resolution, where a board of large
+    // squares (a photograph of a printed board) stands out from the
+    // background's texture and the first pass costs a quarter: few seeds,
+    // screened at half resolution. When that finds no board (squares too
+    // small for a quarter of the resolution), the seeds at half
+    // resolution: the strict screen, which can drop the odd weak corner of
+    // a board in low contrast, then the lenient screen, then the ring test
+    // on every seed (the extra cost falls on the images without a board).
+    const int total = inner.width * inner.height;
+    cv::pyrDown(ws.half, ws.quarter);
+    prep.seeds = detail::findSeeds(ws.quarter, ws, options, total, 2);
+    CheckerboardDetection d = detectOnce(prep, inner, options, detail::Screen::Coarse, ws);
+    if (d.found) return d;
+    prep.seeds = detail::findSeeds(ws.half, ws, options, total, 6);
     for (const detail::Screen screen : {detail::Screen::Strict, detail::Screen::Lenient, detail::Screen::None}) {
         d = detectOnce(prep, inner, options, screen, ws);
         if (d.found || d.candidates.empty()) break;

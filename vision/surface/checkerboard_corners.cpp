@@ -163,7 +163,7 @@ double ringTest(const cv::Mat& smooth, int x, int y, const CheckerboardOptions& 
     return contrast / passed;
 }
 
-std::vector<Seed> findSeeds(const cv::Mat& half, Workspace& ws, const CheckerboardOptions& o, int expected) {
+std::vector<Seed> findSeeds(const cv::Mat& half, Workspace& ws, const CheckerboardOptions& o, int expected, int perCorner) {
     cv::Mat& f = ws.f;
     half.convertTo(f, CV_32F);
     cv::GaussianBlur(f, f, cv::Size(5, 5), 1.0);
@@ -216,7 +216,7 @@ std::vector<Seed> findSeeds(const cv::Mat& half, Workspace& ws, const Checkerboa
             }
         }
     }
-    const size_t keep = static_cast<size_t>(std::max(64, 6 * expected + 64));
+    const size_t keep = static_cast<size_t>(std::max(64, perCorner * expected + 64));
     if (seeds.size() > keep) {
         std::nth_element(seeds.begin(), seeds.begin() + static_cast<ptrdiff_t>(keep), seeds.end(),
                          [](const Seed& a, const Seed& b) { return a.r > b.r; });
@@ -233,23 +233,43 @@ std::vector<Candidate> findCandidates(const cv::Mat& smooth, const cv::Mat& half
     // the whole ring test (two rings of three pass; Screen::Strict) or any
     // one ring (Screen::Lenient). Most seeds in a textured background fail
     // here, at the cost of a few small rings instead of up to 16 full ring
-    // tests. A seed that passed the strict screen needs one full-resolution
-    // pixel to pass; the others two.
+    // tests. A seed that passed the strict (or coarse) screen needs one
+    // full-resolution pixel to pass; the others two.
     CheckerboardOptions screen = o;
     screen.maxRadius = std::max(2, (std::clamp(o.maxRadius, 1, 15) + 1) / 2);
     screen.minRadius = std::clamp((o.minRadius + 1) / 2, 1, screen.maxRadius);
     std::vector<Candidate> raw;
     for (const Seed& s : seeds) {
-        if (level == Screen::Strict && !(ringTest(half, s.x, s.y, screen) > 0)) continue;
-        if (level == Screen::Lenient && !ringScreen(half, s.x, s.y, screen)) continue;
-        const int needed = level == Screen::Strict ? 1 : 2;
+        int hx = s.x, hy = s.y;  // half-resolution px
+        if (level == Screen::Coarse) {
+            // A quarter-resolution seed: the strict screen at the nearest
+            // half-resolution pixels (behind one ring of the middle radius,
+            // which rejects the background's seeds at less cost), the first
+            // that passes is the seed.
+            static constexpr int kNear[9][2] = {{0, 0}, {1, 0}, {0, 1}, {-1, 0}, {0, -1}, {1, 1}, {-1, -1}, {1, -1}, {-1, 1}};
+            const int rmid = (screen.minRadius + screen.maxRadius + 1) / 2;
+            bool passed = false;
+            for (int k = 0; k < 9 && !passed; ++k) {
+                hx = 2 * s.x + kNear[k][0];
+                hy = 2 * s.y + kNear[k][1];
+                if (hx < screen.maxRadius || hy < screen.maxRadius || hx >= half.cols - screen.maxRadius ||
+                    hy >= half.rows - screen.maxRadius)
+                    continue;
+                double mid = 0;
+                passed = ringContrast(half, hx, hy, rmid, o.minContrast, mid) > 0 && ringTest(half, hx, hy, screen) > 0;
+            }
+            if (!passed) continue;
+        }
+        if (level == Screen::Strict && !(ringTest(half, hx, hy, screen) > 0)) continue;
+        if (level == Screen::Lenient && !ringScreen(half, hx, hy, screen)) continue;
+        const int needed = level == Screen::Strict || level == Screen::Coarse ? 1 : 2;
         // Ring test on the full-resolution pixels around the seed: the
         // four nearest first (a seed none of them confirms is dropped: most
         // seeds in a textured background end there), then the ring of
         // twelve around them until two have passed.
         static constexpr int kOrder[16][2] = {{0, 0}, {1, 0}, {0, 1}, {1, 1}, {-1, 0}, {2, 0}, {-1, 1}, {2, 1},
                                               {0, -1}, {1, -1}, {0, 2}, {1, 2}, {-1, -1}, {2, -1}, {-1, 2}, {2, 2}};
-        const int fx = 2 * s.x, fy = 2 * s.y;
+        const int fx = 2 * hx, fy = 2 * hy;
         double sx = 0, sy = 0, sc = 0, sm = 0;
         int passed = 0;
         for (int k = 0; k < 16 && passed < needed; ++k) {

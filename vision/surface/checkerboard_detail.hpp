@@ -30,20 +30,22 @@ struct Workspace {
 };
 Workspace& threadWorkspace();
 
-// The first pass at half resolution: seeds, the local maxima of a
-// contrast-normalised saddle response, only the strongest 6 x `expected`
-// (the board's corner count) + 64. `half` is the pyrDown of the lightly
-// smoothed grey image (CV_8U).
+// The first pass at half (or quarter) resolution: seeds, the local maxima
+// of a contrast-normalised saddle response, only the strongest
+// `perCorner` x `expected` (the board's corner count) + 64. `half` is the
+// pyrDown of the lightly smoothed grey image (CV_8U), or its pyrDown.
 struct Seed {
     float r;   // response
-    int x, y;  // half-resolution px
+    int x, y;  // px of the image the seeds were found in
 };
-std::vector<Seed> findSeeds(const cv::Mat& half, Workspace& ws, const CheckerboardOptions& options, int expected);
+std::vector<Seed> findSeeds(const cv::Mat& half, Workspace& ws, const CheckerboardOptions& options, int expected,
+                            int perCorner);
 
 // How the seeds are screened on `half` before the full-resolution ring
 // test: the whole ring test at half the radii (strict), any one ring
-// (lenient), or not at all.
-enum class Screen { Strict, Lenient, None };
+// (lenient), or not at all; coarse: the seeds are at quarter resolution,
+// the strict screen at the nearest half-resolution pixels.
+enum class Screen { Coarse, Strict, Lenient, None };
 
 // The ring test around the seeds on `smooth` (full resolution), merged by
 // clustering: integer-precision corner candidates.
