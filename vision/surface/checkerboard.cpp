@@ -184,7 +184,6 @@ std::string prepare(const cv::Mat& image, cv::Size inner, const CheckerboardOpti
     cv::pyrDown(ws.smooth, ws.half);
     out.smooth = &ws.smooth;
     out.half = &ws.half;
-    out.seeds = detail::findSeeds(ws.half, ws, options, inner.width * inner.height);
     return {};
 }
 
@@ -256,7 +255,18 @@ CheckerboardDetection detectOnce(const Prepared& prep, cv::Size inner, const Che
     for (const auto& [key, p] : g.at) sp.push_back(spacing(g, key.first, key.second));
     std::nth_element(sp.begin(), sp.begin() + static_cast<ptrdiff_t>(sp.size() / 2), sp.end());
     const double medianSpacing = sp[sp.size() / 2];
-    const detail::Envelope envelope = detail::shadingEnvelope(ws.half, medianSpacing, ws);
+    // The envelope over the grid and a square and a window beyond it (the
+    // missed corners at its border, the refinement's patches).
+    double x0 = 1e18, y0 = 1e18, x1 = -1e18, y1 = -1e18;
+    for (const auto& [key, p] : g.at) {
+        x0 = std::min(x0, p.x);
+        y0 = std::min(y0, p.y);
+        x1 = std::max(x1, p.x);
+        y1 = std::max(y1, p.y);
+    }
+    const double reach = 1.5 * medianSpacing + 20;
+    const cv::Rect2d region(x0 - reach, y0 - reach, x1 - x0 + 2 * reach, y1 - y0 + 2 * reach);
+    const detail::Envelope envelope = detail::shadingEnvelope(ws.half, medianSpacing, region, ws);
     // The window: 0.3 x the distance to the nearest grid neighbour, at most
     // 12 px. On a board of small squares (median spacing under 20 px: a
     // dense board projected on a curtain) a defocused corner's blur reaches
@@ -367,11 +377,20 @@ CheckerboardDetection detectCheckerboard(const cv::Mat& image, cv::Size inner, c
         d.reason = std::move(reason);
         return d;
     }
-    // The strict screen at half resolution can drop the odd weak corner of
-    // a board in low contrast; when it finds no board, the lenient screen,
-    // then the ring test on every seed, run on the same seeds (the extra
-    // cost falls on the images without a board).
-    CheckerboardDetection d;
+    // First the seeds at quarter resolution, where a board of large
+    // squares (a photograph of a printed board) stands out from the
+    // background's texture and the first pass costs a quarter: few seeds,
+    // screened at half resolution. When that finds no board (squares too
+    // small for a quarter of the resolution), the seeds at half
+    // resolution: the strict screen, which can drop the odd weak corner of
+    // a board in low contrast, then the lenient screen, then the ring test
+    // on every seed (the extra cost falls on the images without a board).
+    const int total = inner.width * inner.height;
+    cv::pyrDown(ws.half, ws.quarter);
+    prep.seeds = detail::findSeeds(ws.quarter, ws, options, total, 2);
+    CheckerboardDetection d = detectOnce(prep, inner, options, detail::Screen::Coarse, ws);
+    if (d.found) return d;
+    prep.seeds = detail::findSeeds(ws.half, ws, options, total, 6);
     for (const detail::Screen screen : {detail::Screen::Strict, detail::Screen::Lenient, detail::Screen::None}) {
         d = detectOnce(prep, inner, options, screen, ws);
         if (d.found || d.candidates.empty()) break;
