@@ -57,6 +57,7 @@ void Daemon::driftStatus(nlohmann::json& j) const {
 
 void Daemon::checkDrift() {
     if (!tracker_) return;
+    followUpRefine();
     const vision::DriftEstimate e = tracker_->drift().estimate();
     if (e.suspect == driftSuspect_) return;
     driftSuspect_ = e.suspect;
@@ -80,10 +81,34 @@ std::optional<nlohmann::json> Daemon::calibrateRefine(const Request&, RequestCon
                                              ")");
     if (live_) return errorReply(errc::kFailed, "calibrate refine: a " + live_->what + " calibration is running");
     if (refining_) return errorReply(errc::kFailed, "calibrate refine: a refinement is being stored; it ends shortly");
+    // Refused at once when the kept poses cannot fix R and t (the same
+    // check the worker's solve makes; a few milliseconds).
+    std::string why;
+    if (!vision::refineCalibration(tracker_->drift().samples(), tracker_->config().drift, &why))
+        return errorReply(errc::kFailed, "calibrate refine: " + why + "; the calibration in use is kept");
+    if (!startRefine(context.client))
+        return errorReply(errc::kBusy, "calibrate refine: the daemon's worker is full; the calibration in use is kept");
+    return std::nullopt;
+}
+
+void Daemon::followUpRefine() {
+    // The edge points of the first refinement were located around planes
+    // the stale pair predicted, which keeps part of the shift in them (a
+    // tenth of a 0.3 degree turn on the simulated rig); once the tracker has
+    // new poses under the refined pair, a second round takes the rest.
+    if (!refineFollowUp_ || refining_ || live_ || !tracker_) return;
+    const vision::DriftConfig& c = tracker_->config().drift;
+    if (tracker_->drift().framesUsed() < 2 * c.minFrames || tracker_->drift().posesKept() < c.minRefineFrames) return;
+    std::string why;
+    if (!vision::refineCalibration(tracker_->drift().samples(), c, &why)) return;  // poses too alike yet: later
+    refineFollowUp_ = false;
+    startRefine(std::nullopt);
+}
+
+bool Daemon::startRefine(std::optional<uint64_t> client) {
     const vision::DriftSamples samples = tracker_->drift().samples();
     const vision::DriftConfig config = tracker_->config().drift;
     const std::string path = statePath(config_, config_.calibration);
-    const uint64_t client = context.client;
     refining_ = true;
     auto job = [this, samples, config, path, client]() -> Worker::Completion {
         std::string error;
@@ -106,30 +131,29 @@ std::optional<nlohmann::json> Daemon::calibrateRefine(const Request&, RequestCon
         }
         return [this, samples, refined, error, path, client] {
             refining_ = false;
-            if (!refined) {
-                logLine("calibrate refine: " + error + "; the calibration in use is kept");
-                server_->reply(client,
-                               errorReply(errc::kFailed, "calibrate refine: " + error + "; the calibration in use is kept"));
-                return;
-            }
-            if (!pair_ || !samePair(*pair_, samples.pair)) {
-                // The pair changed while the worker wrote (a live
-                // calibration stored another): that one stands.
-                server_->reply(client, errorReply(errc::kFailed, "calibrate refine: the calibration changed meanwhile; "
-                                                                 "the new one is kept"));
-                return;
-            }
+            const auto fail = [&](const std::string& why) {
+                logLine("calibrate refine: " + why + "; the calibration in use is kept");
+                if (client) server_->reply(*client, errorReply(errc::kFailed, "calibrate refine: " + why +
+                                                                                  "; the calibration in use is kept"));
+            };
+            if (!refined) return fail(error);
+            // The pair changed while the worker wrote (a live calibration
+            // stored another): that one stands.
+            if (!pair_ || !samePair(*pair_, samples.pair)) return fail("the calibration changed meanwhile");
             pair_ = refined->pair;
             startTracker();
             prewarp_.reset();
             plane_.reset();
             driftSuspect_ = false;
+            refineFollowUp_ = client.has_value();
             char line[160];
-            std::snprintf(line, sizeof line, "calibrate refine: %d wall poses, residual %.3f -> %.3f px; ",
-                          refined->frames, refined->residualBeforePx, refined->residualAfterPx);
+            std::snprintf(line, sizeof line, "calibrate refine%s: %d wall poses, residual %.3f -> %.3f px; ",
+                          client ? "" : " (second round)", refined->frames, refined->residualBeforePx,
+                          refined->residualAfterPx);
             logLine(line + describeShift(refined->turnDeg, refined->shiftMm) + "; stored in " + path);
             nlohmann::json figures = {
                 {"refined", true},
+                {"round", client ? 1 : 2},
                 {"frames", refined->frames},
                 {"points", refined->points},
                 {"residual_before_px", refined->residualBeforePx},
@@ -145,14 +169,14 @@ std::optional<nlohmann::json> Daemon::calibrateRefine(const Request&, RequestCon
             server_->broadcast(e);
             setState(paused_ ? State::Paused : surfaceActive() ? State::Surface : State::Searching);
             publishStatus();
-            server_->reply(client, okReply(std::move(figures)));
+            if (client) server_->reply(*client, okReply(std::move(figures)));
         };
     };
     if (!worker_->post(std::move(job), /*reserved=*/true)) {
         refining_ = false;
-        return errorReply(errc::kBusy, "calibrate refine: the daemon's worker is full; the calibration in use is kept");
+        return false;
     }
-    return std::nullopt;
+    return true;
 }
 
 }  // namespace keystone::daemon

@@ -135,6 +135,10 @@ private:
     void driftStatus(nlohmann::json& j) const;
     void checkDrift();  // once a second: logs and reports a change of verdict
     std::optional<nlohmann::json> calibrateRefine(const Request& request, RequestContext& context);
+    // Solves and stores on the worker; the completion replies to `client`
+    // (none: the automatic second round). False when the worker is full.
+    bool startRefine(std::optional<uint64_t> client);
+    void followUpRefine();
     // The file or directory a request names: the descriptor it passed, or
     // (root and the daemon's user only) nullptr and the path in `*path`. An
     // error reply when neither may be used.
@@ -207,6 +211,7 @@ private:
     uint64_t recordDropped_ = 0;  // frames the recordings so far could not keep
     bool driftSuspect_ = false;   // the calibration check's last verdict
     bool refining_ = false;       // a refined calibration is being written
+    bool refineFollowUp_ = false;  // a second round is due once new poses are kept
 
     // Last, so it goes first: queued writes finish and completions (which
     // use the members above) are discarded before anything else is torn
