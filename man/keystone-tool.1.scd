@@ -29,7 +29,10 @@ renderer's warp to an image.
 	simulator's camera, projector and room effects and sets its geometry,
 	as _name[=value],..._ (*keystone-tool sim --help* lists them: sensor and
 	ISP, JPEG, rolling shutter, DLP colour sequence, room light, lens,
-	distance and angles).
+	distance and angles; *knock_yaw*, *knock_pitch*, *knock_roll* (degrees)
+	and *knock_x*, *knock_y*, *knock_z* (mm): the camera knocked on its
+	mount since calibration, so that _calibration.yml_ holds the board's
+	pair and the frames show the knocked one).
 
 *envelope* [*--out* _DIR_] [*--quick*] [*--frames* _N_] [*--jobs* _N_] [*--only* _TEXT_] [*--effects* _SPEC_ [*--scenario* _NAME_]]
 	Sweep the planar tracker over its operating envelope, one knob at a

@@ -49,7 +49,15 @@ user to it to let them control the daemon.
 	The daemon's version, state (*searching*, *tracking* or *paused*), frame
 	rate, frames processed and dropped, the camera and display in use, the
 	content, whether a calibration is loaded, and when tracking the wall's
-	plane and the pre-warp homography.
+	plane and the pre-warp homography. With a calibration, whether it still
+	fits what the tracker sees: *calibration* is *ok* or *suspect*, and
+	*calibration_check* holds the camera's estimated turn (*turn_deg*, about
+	its x right, y down and z forward axes) and shift (*shift_mm*, across
+	the baseline) against the file, their standard deviations, the frames
+	it covers (the last 30 s of tracking) and the test statistic *chi2*.
+	*suspect* means a turn of at least 0.1 degree or a shift of at least
+	2 mm that the frames show with chi2 >= 30 (5 degrees of freedom), over
+	at least 60 frames.
 
 *pause*, *resume*
 	Hold the current correction on the projector, or track again.
@@ -118,6 +126,25 @@ user to it to let them control the daemon.
 *calibrate abort*
 	Stop a running live calibration; the calibration in use and its file
 	are kept.
+
+*calibrate refine*
+	Re-estimate R and t of the projector-camera pair from the tracked
+	frames: a bundle adjustment over the pair's extrinsics and the wall
+	planes of up to 48 kept wall poses, each with its green frame's
+	sub-pixel edge points. Prints the edge residual before (each plane
+	fitted with the old R, t) and after, and the camera's turn and shift it
+	applied. _calibration.yml_ gets the new R and t, written atomically,
+	every other key kept as it was (the old file stays on a failure), and
+	tracking resumes with them. Once the tracker has new poses the daemon
+	takes a second round by itself (the first round's edge points were
+	located around the stale calibration's prediction, which keeps part of
+	the error in them; *subscribe* shows it as a *calibration* event with
+	*round* 2). Refused, with the reason, when fewer than 16 wall poses are
+	kept or they are too alike to fix R and t: move the projector over the
+	wall while it tracks. The turn along the baseline's own direction is
+	seen; a shift along the baseline is not (it scales the whole scene,
+	which the correction does not depend on), and the baseline's length is
+	kept.
 
 # EXIT STATUS
 
