@@ -98,7 +98,7 @@ void Daemon::followUpRefine() {
     // new poses under the refined pair, a second round takes the rest.
     if (!refineFollowUp_ || refining_ || live_ || !tracker_) return;
     const vision::DriftConfig& c = tracker_->config().drift;
-    if (tracker_->drift().framesUsed() < 2 * c.minFrames || tracker_->drift().posesKept() < c.minRefineFrames) return;
+    if (tracker_->drift().framesUsed() < c.minFrames || tracker_->drift().posesKept() < c.minRefineFrames) return;
     std::string why;
     if (!vision::refineCalibration(tracker_->drift().samples(), c, &why)) return;  // poses too alike yet: later
     refineFollowUp_ = false;

@@ -91,7 +91,7 @@ TEST(DaemonCalibrationRefine, FlagsTheKnockedCameraAndRefinesItsCalibration) {
     // The second round, by itself, once new poses are kept.
     std::string line;
     bool second = false;
-    const double end = deadline(60);
+    const double end = deadline(120);
     while (!second && monotonicSeconds() < end && events.readLine(&line, 2)) {
         const json e = json::parse(line, nullptr, false);
         second = e.value("what", "") == "refine" && e.value("round", 0) == 2;

@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "sim/rig.hpp"
+#include "sim/scenario.hpp"
 #include "vision/planar/calibration_drift.hpp"
 #include "vision/planar/refine.hpp"
 
@@ -167,4 +168,20 @@ TEST(CalibrationDrift, RefinementRefusesTooFewOrTooAlikePoses) {
     }
     EXPECT_LE(drift.samples().frames.size(), 2u);
     EXPECT_FALSE(kv::refineCalibration(drift.samples(), kv::DriftConfig{}, &why));
+}
+
+TEST(CalibrationDrift, TheSimulatorsKnockTurnsTheRigAndNotItsCalibration) {
+    keystone::sim::ScenarioOptions o;
+    o.frames = 2;
+    o.effects = "knock_yaw=0.3,knock_y=1";
+    const keystone::sim::Scenario s = keystone::sim::makeScenario("still", o);
+    const kv::ProCamPair board = keystone::sim::defaultPair(640, 480);
+    EXPECT_EQ(s.calibrationPair().R, board.R);
+    EXPECT_EQ(s.calibrationPair().t, board.t);
+    EXPECT_NEAR(angleBetweenDeg(s.rig.pair().R, board.R), 0.3, 1e-9);
+    EXPECT_NEAR((s.rig.pair().t - board.t).norm(), 0.001, 1e-12);
+    o.effects = "knock_yaw=20";
+    EXPECT_THROW(keystone::sim::makeScenario("still", o), std::invalid_argument);
+    o.effects = "";
+    EXPECT_FALSE(keystone::sim::makeScenario("still", o).calibration);
 }
