@@ -534,6 +534,7 @@ void Daemon::processFrame(const drivers::Frame& frame) {
     // never encoded here.
     if (recorder_) recorder_->addFrame(frame.image);
     if (live_) liveFrame(frame);
+    if (surface_.board) surfaceBoardFrame(frame);
     vision::TrackResult result;
     bool ran = false;
     if (!paused_ && tracker_ && !surfaceActive() && !live_) {
@@ -716,6 +717,7 @@ void Daemon::reload() {
     config_.surfaceInnerCols = next.surfaceInnerCols;
     config_.surfaceInnerRows = next.surfaceInnerRows;
     config_.surfaceMaxRmsPx = next.surfaceMaxRmsPx;
+    config_.surfaceViewerDistanceM = next.surfaceViewerDistanceM;
     config_.calibrationSettleFrames = next.calibrationSettleFrames;
     config_.calibrationMaxErrorPx = next.calibrationMaxErrorPx;
     server_->setControlGroup(resolveGroup(config_.controlGroup));

@@ -123,6 +123,12 @@ private:
     // Captures and detects the board on projector `lit`, then the next
     // projector's, then fits them all (SurfaceCalibration::projectors).
     void surfaceCapture(SurfaceCalibration c, std::vector<SurfaceDetected> done, uint64_t client);
+    // A projector's board found (or not): the next projector's capture, or the fit and store.
+    void surfaceDetected(SurfaceCalibration c, std::vector<SurfaceDetected> done, SurfaceDetected d, uint64_t client);
+    // Triangulated (daemon/surface_triangulate.cpp): the board shown, the
+    // board camera's frames fed until one shows it.
+    void surfaceBoardCapture(SurfaceCalibration c, uint64_t client);
+    void surfaceBoardFrame(const drivers::Frame& frame);
     // Live calibrations (daemon/live_calibration.cpp): started by a
     // calibrate request, fed every camera frame, drawn on the output.
     std::optional<nlohmann::json> calibrateLive(const Request& request, RequestContext& context);

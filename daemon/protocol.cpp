@@ -235,7 +235,8 @@ ParseResult parseRequest(std::string_view line) {
             if (auto e = nonEmptyString(j, "what", &request.calibrate)) return *e;
             if (request.calibrate == "projector" || request.calibrate == "camera" || request.calibrate == "abort")
                 return parseLiveCalibration(j, cmd, std::move(request));
-            if (auto e = onlyKeys(j, cmd, {"what", "image", "camera", "inner", "fd"})) return *e;
+            if (auto e = onlyKeys(j, cmd, {"what", "image", "camera", "inner", "fd", "triangulate", "viewer_distance"}))
+                return *e;
             if (auto e = passedFd(j, &request.passedFd)) return *e;
             if (request.calibrate != "surface")
                 return bad("'what' must be 'surface', 'projector', 'camera' or 'abort'");
@@ -247,6 +248,19 @@ ParseResult parseRequest(std::string_view line) {
             if (j.contains("camera")) {
                 if (auto e = nonEmptyString(j, "camera", &request.camera)) return *e;
                 if (j.contains("image")) return bad("'camera' and 'image' exclude each other");
+            }
+            if (j.contains("triangulate")) {
+                if (!j["triangulate"].is_boolean()) return bad("'triangulate' must be true or false");
+                request.triangulate = j["triangulate"].get<bool>();
+                if (request.triangulate && (j.contains("image") || j.contains("camera")))
+                    return bad("'triangulate' takes no 'image' or 'camera': the board's own camera sees the board");
+            }
+            if (j.contains("viewer_distance")) {
+                const auto& v = j["viewer_distance"];
+                if (!request.triangulate) return bad("'viewer_distance' needs 'triangulate'");
+                if (!v.is_number() || !(v.get<double>() >= 0.3 && v.get<double>() <= 100))
+                    return bad("'viewer_distance' must be a number of metres, 0.3 to 100");
+                request.viewerDistanceM = v.get<double>();
             }
             if (const auto it = j.find("inner"); it != j.end()) {
                 if (!it->is_array() || it->size() != 2 || !(*it)[0].is_number_integer() || !(*it)[1].is_number_integer())

@@ -49,6 +49,10 @@ struct Request {
     // or a libcamera camera id.
     std::string camera;
     int innerCols = 0, innerRows = 0;
+    // Calibrate surface without a viewer camera: the board camera's own
+    // frame, triangulated, for a virtual viewer this far out (0: configured).
+    bool triangulate = false;
+    double viewerDistanceM = 0;
     // Calibrate projector: the card's size, metres. Calibrate camera: the
     // board's square, metres (with innerCols x innerRows).
     double cardWidth = 0, cardHeight = 0;

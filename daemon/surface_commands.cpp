@@ -203,7 +203,21 @@ std::optional<nlohmann::json> Daemon::calibrateSurface(const Request& request, R
     if (surface_.pattern) return errorReply(errc::kFailed, "a surface calibration is already running");
     if (live_) return errorReply(errc::kFailed, "a " + live_->what + " calibration is running; try again after it");
     SurfaceCalibration c;
-    if (!request.camera.empty()) {
+    if (request.triangulate) {
+        // The board's own pair: its camera sees the board, calibration.yml
+        // places its rays.
+        if (!pair_)
+            return errorReply(errc::kFailed, "calibrate surface --triangulate needs the calibrated camera and projector "
+                                             "(calibration.yml with the projector's keys: calibrate projector)" +
+                                                 (calibrationProblem_.empty() ? "" : "; " + calibrationProblem_));
+        if (!source_) return errorReply(errc::kFailed, "calibrate surface --triangulate needs the camera: " + sourceProblem_);
+        if (config_.surfaceProjectors > 1)
+            return errorReply(errc::kFailed, "calibrate surface --triangulate calibrates the board's own projector: "
+                                             "with two projectors a viewer camera (--camera DEVICE) sees both");
+        c.triangulate = true;
+        c.pair = std::make_shared<const vision::ProCamPair>(*pair_);
+        c.viewerDistanceM = request.viewerDistanceM > 0 ? request.viewerDistanceM : config_.surfaceViewerDistanceM;
+    } else if (!request.camera.empty()) {
         // The daemon opens it with its own rights: a V4L2 capture node or a
         // libcamera id, never another path.
         const std::string& cam = request.camera;
@@ -227,7 +241,8 @@ std::optional<nlohmann::json> Daemon::calibrateSurface(const Request& request, R
                           "calibrate surface needs the viewer camera's photograph of the projected board (\"image\"; "
                           "keystonectl calibrate surface --image FILE): only the simulated rig renders its own");
     }
-    c.label = !c.camera.empty()        ? "viewer camera " + c.camera
+    c.label = c.triangulate              ? std::string("the board camera")
+              : !c.camera.empty()        ? "viewer camera " + c.camera
               : request.image.empty() ? std::string("the simulated viewer camera's capture")
                                       : (c.path.empty() ? request.image : c.path);
     // The board fills the projector image the output is calibrated for.
@@ -265,7 +280,8 @@ std::optional<nlohmann::json> Daemon::calibrateSurface(const Request& request, R
         surface_.pattern.reset();
         return errorReply(errc::kBusy, "the daemon's file worker is full; try again shortly");
     }
-    surfaceCapture(std::move(c), {}, context.client);
+    if (c.triangulate) surfaceBoardCapture(std::move(c), context.client);
+    else surfaceCapture(std::move(c), {}, context.client);
     setState(paused_ ? State::Paused : State::Surface);
     return std::nullopt;
 }
@@ -281,60 +297,66 @@ void Daemon::surfaceCapture(SurfaceCalibration c, std::vector<SurfaceDetected> d
     server_->broadcast(event);
 
     auto detect = [this, c, done, client]() -> Worker::Completion {
-        const SurfaceDetected d = captureAndDetect(c);
-        return [this, c, done, d, client]() mutable {
-            if (!d.error.empty()) {
-                surfaceCalibrationFailed(client, (c.projectors > 1 ? "projector " + std::to_string(c.lit) + ": " : "") + d.error);
-                return;
-            }
-            nlohmann::json detected = stageEvent("detected");
-            detected["corners"] = d.corners.size();
-            detected["ms"] = d.ms;
-            if (c.projectors > 1) detected["output"] = c.lit;
-            server_->broadcast(detected);
-            done.push_back(d);
-            if (static_cast<int>(done.size()) < c.projectors) {
-                surfaceCapture(std::move(c), std::move(done), client);
-                return;
-            }
-            auto fit = [this, c, done, client]() -> Worker::Completion {
-                const SurfaceStored s = fitAndStore(c, done);
-                return [this, s, done, client] {
-                    if (!s.error.empty()) {
-                        surfaceCalibrationFailed(client, s.error);
-                        return;
-                    }
-                    surface_.pattern.reset();
-                    surface_.map = s.map;
-                    surface_.map->version = surface_.nextVersion++;
-                    surface_.secondMap = s.secondMap;
-                    if (surface_.secondMap) surface_.secondMap->version = surface_.nextVersion++;
-                    surface_.problem.clear();
-                    surface_.mode = true;
-                    saveState();
-                    setState(paused_ ? State::Paused : State::Surface);
-                    nlohmann::json figures = s.figures;
-                    figures["map"] = surface_.map->path;
-                    figures["corners"] = done.front().corners.size();
-                    double detectMs = 0;
-                    for (const auto& each : done) detectMs += each.ms;
-                    figures["detect_ms"] = detectMs;
-                    figures["fit_ms"] = s.ms;
-                    nlohmann::json stored = stageEvent("stored");
-                    stored.update(figures);
-                    server_->broadcast(stored);
-                    server_->broadcast({{"event", "mode"}, {"mode", "surface"}});
-                    figures["mode"] = "surface";
-                    server_->reply(client, okReply(std::move(figures)));
-                };
-            };
-            // One calibration at a time: its later jobs may pass the bound.
-            worker_->post(std::move(fit), /*reserved=*/true);
-        };
+        SurfaceDetected d = captureAndDetect(c);
+        return [this, c, done, d, client]() mutable { surfaceDetected(std::move(c), std::move(done), std::move(d), client); };
     };
     // The first job was checked for room by the command; the later ones
     // belong to a calibration already under way.
     worker_->post(std::move(detect), /*reserved=*/true);
+}
+
+void Daemon::surfaceDetected(SurfaceCalibration c, std::vector<SurfaceDetected> done, SurfaceDetected d, uint64_t client) {
+    if (!d.error.empty()) {
+        surfaceCalibrationFailed(client, (c.projectors > 1 ? "projector " + std::to_string(c.lit) + ": " : "") + d.error);
+        return;
+    }
+    nlohmann::json detected = stageEvent("detected");
+    detected["corners"] = d.corners.size();
+    detected["ms"] = d.ms;
+    if (c.projectors > 1) detected["output"] = c.lit;
+    if (d.viewer) {
+        detected["rms_gap_mm"] = d.viewer->rmsGapMm;
+        detected["viewer_centre"] = {d.viewer->centre.x(), d.viewer->centre.y(), d.viewer->centre.z()};
+    }
+    server_->broadcast(detected);
+    done.push_back(std::move(d));
+    if (static_cast<int>(done.size()) < c.projectors) {
+        surfaceCapture(std::move(c), std::move(done), client);
+        return;
+    }
+    auto fit = [this, c, done, client]() -> Worker::Completion {
+        const SurfaceStored s = fitAndStore(c, done);
+        return [this, s, done, client] {
+            if (!s.error.empty()) {
+                surfaceCalibrationFailed(client, s.error);
+                return;
+            }
+            surface_.pattern.reset();
+            surface_.map = s.map;
+            surface_.map->version = surface_.nextVersion++;
+            surface_.secondMap = s.secondMap;
+            if (surface_.secondMap) surface_.secondMap->version = surface_.nextVersion++;
+            surface_.problem.clear();
+            surface_.mode = true;
+            saveState();
+            setState(paused_ ? State::Paused : State::Surface);
+            nlohmann::json figures = s.figures;
+            figures["map"] = surface_.map->path;
+            figures["corners"] = done.front().corners.size();
+            double detectMs = 0;
+            for (const auto& each : done) detectMs += each.ms;
+            figures["detect_ms"] = detectMs;
+            figures["fit_ms"] = s.ms;
+            nlohmann::json stored = stageEvent("stored");
+            stored.update(figures);
+            server_->broadcast(stored);
+            server_->broadcast({{"event", "mode"}, {"mode", "surface"}});
+            figures["mode"] = "surface";
+            server_->reply(client, okReply(std::move(figures)));
+        };
+    };
+    // One calibration at a time: its later jobs may pass the bound.
+    worker_->post(std::move(fit), /*reserved=*/true);
 }
 
 void Daemon::surfaceCalibrationFailed(uint64_t client, const std::string& why) {

@@ -3,6 +3,7 @@
 #include <chrono>
 #include <cmath>
 #include <filesystem>
+#include <opencv2/core/eigen.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <stdexcept>
 
@@ -24,8 +25,7 @@ double msSince(std::chrono::steady_clock::time_point t0) {
     return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
 }
 
-double fitFigure(const std::string& yaml, const char* key, const std::string& origin) {
-    cv::FileStorage fs(yaml, cv::FileStorage::READ | cv::FileStorage::MEMORY);
+double fitFigure(const cv::FileStorage& fs, const char* key, const std::string& origin) {
     const cv::FileNode n = fs[key];
     if (n.empty()) return 0;  // a map written by another tool may not say
     if (!n.isReal() && !n.isInt()) throw std::runtime_error(origin + ": " + key + ": must be a number");
@@ -47,8 +47,18 @@ SurfaceMap parseSurfaceMap(const std::string& yaml, const std::string& origin) {
     m.targetRect = w.targetRect;
     m.content = w.content;
     try {
-        m.rmsCameraPx = fitFigure(yaml, "fit_rms_camera_px", origin);
-        m.rmsProjectorPx = fitFigure(yaml, "fit_rms_projector_px", origin);
+        const cv::FileStorage fs(yaml, cv::FileStorage::READ | cv::FileStorage::MEMORY);
+        m.rmsCameraPx = fitFigure(fs, "fit_rms_camera_px", origin);
+        m.rmsProjectorPx = fitFigure(fs, "fit_rms_projector_px", origin);
+        const cv::FileNode view = fs["view"];
+        if (!view.empty()) {
+            // Absent in maps of other tools: made from a viewer camera.
+            if (!view.isString() || (view.string() != "viewer_camera" && view.string() != "triangulated"))
+                throw std::runtime_error(origin + ": view: must be \"viewer_camera\" or \"triangulated\"");
+            m.view = view.string();
+        }
+        m.viewerDistanceM = fitFigure(fs, "viewer_distance_m", origin);
+        m.rmsGapMm = fitFigure(fs, "triangulation_rms_gap_mm", origin);
     } catch (const cv::Exception& e) {
         throw std::runtime_error(origin + ": " + e.what());
     }
@@ -58,13 +68,19 @@ SurfaceMap parseSurfaceMap(const std::string& yaml, const std::string& origin) {
 
 nlohmann::json surfaceMapJson(const SurfaceMap& m) {
     const cv::Rect2d& r = m.targetRect;
-    return {{"map", m.path},
-            {"size", {m.map->mapX.cols, m.map->mapX.rows}},
-            {"content", {m.content.width, m.content.height}},
-            {"target_rect", {r.x, r.y, r.width, r.height}},
-            {"rms_camera_px", m.rmsCameraPx},
-            {"rms_projector_px", m.rmsProjectorPx},
-            {"blended", !m.map->blend.empty()}};
+    nlohmann::json j = {{"map", m.path},
+                        {"size", {m.map->mapX.cols, m.map->mapX.rows}},
+                        {"content", {m.content.width, m.content.height}},
+                        {"target_rect", {r.x, r.y, r.width, r.height}},
+                        {"rms_camera_px", m.rmsCameraPx},
+                        {"rms_projector_px", m.rmsProjectorPx},
+                        {"blended", !m.map->blend.empty()},
+                        {"view", m.view}};
+    if (m.view == "triangulated") {
+        j["viewer_distance_m"] = m.viewerDistanceM;
+        j["rms_gap_mm"] = m.rmsGapMm;
+    }
+    return j;
 }
 
 std::string secondMapPath(const std::string& path) {
@@ -137,7 +153,19 @@ SurfaceStored fitAndStore(const SurfaceCalibration& c, const std::vector<Surface
         std::vector<SurfaceMap> parsed;
         for (size_t i = 0; i < fit.maps.size(); ++i) {
             const auto& m = fit.mappings[i];
-            texts.push_back(vision::surface::serializeWarpMap(fit.maps[i], m.rmsCameraPx, m.rmsProjectorPx));
+            const std::optional<SurfaceViewer>& viewer = detected[i].viewer;
+            texts.push_back(vision::surface::serializeWarpMap(
+                fit.maps[i], m.rmsCameraPx, m.rmsProjectorPx, [&viewer](cv::FileStorage& fs) {
+                    fs << "view" << (viewer ? "triangulated" : "viewer_camera");
+                    if (!viewer) return;
+                    // Where the map is right from, in the board camera's frame.
+                    cv::Mat K, R, centre;
+                    cv::eigen2cv(viewer->K, K);
+                    cv::eigen2cv(viewer->R, R);
+                    cv::eigen2cv(viewer->centre, centre);
+                    fs << "viewer_distance_m" << viewer->distanceM << "viewer_matrix" << K << "viewer_R" << R
+                       << "viewer_centre" << centre << "triangulation_rms_gap_mm" << viewer->rmsGapMm;
+                }));
             paths.push_back(i == 0 ? c.mapPath : secondMapPath(c.mapPath));
             parsed.push_back(parseSurfaceMap(texts.back(), paths.back()));
         }
@@ -150,7 +178,14 @@ SurfaceStored fitAndStore(const SurfaceCalibration& c, const std::vector<Surface
                      {"max_camera_px", m.maxCameraPx},
                      {"rms_projector_px", m.rmsProjectorPx},
                      {"patches", m.cellsCamFromProj},
-                     {"target_rect", {r.x, r.y, r.width, r.height}}};
+                     {"target_rect", {r.x, r.y, r.width, r.height}},
+                     {"view", detected.front().viewer ? "triangulated" : "viewer_camera"}};
+        if (const auto& viewer = detected.front().viewer) {
+            s.figures["viewer_distance_m"] = viewer->distanceM;
+            s.figures["viewer_centre"] = {viewer->centre.x(), viewer->centre.y(), viewer->centre.z()};
+            s.figures["rms_gap_mm"] = viewer->rmsGapMm;
+            s.figures["board_corners"] = viewer->boardCorners;
+        }
         if (fit.mappings.size() > 1) {
             nlohmann::json each = nlohmann::json::array();
             for (size_t i = 0; i < fit.mappings.size(); ++i) {

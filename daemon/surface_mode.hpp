@@ -4,6 +4,10 @@
 // surface` projects the checkerboard, takes the viewer camera's photograph
 // (a passed file, or on the simulated rig a rendered capture of a curved
 // screen), detects the board, fits the mapping and stores the new map.
+// Without a viewer camera, `calibrate surface --triangulate` takes the board
+// camera's own frame of the projected board instead, triangulates the
+// corners on the surface with the calibrated pair and fits the map for a
+// virtual viewer on the surface's axis (daemon/surface_triangulate.cpp).
 //
 // What runs on the worker (reading and decoding the photograph, rendering
 // it, detection, the fit, the atomic write) is here as plain functions of
@@ -11,6 +15,7 @@
 // ties them to the daemon.
 #pragma once
 
+#include <Eigen/Core>
 #include <cstdint>
 #include <memory>
 #include <nlohmann/json.hpp>
@@ -20,7 +25,9 @@
 #include <vector>
 
 #include "daemon/display.hpp"
+#include "daemon/event_loop.hpp"
 #include "drivers/unique_fd.hpp"
+#include "vision/camera.hpp"
 #include "vision/surface/checkerboard.hpp"
 
 namespace keystone::daemon {
@@ -31,9 +38,17 @@ struct SurfaceMap {
     cv::Rect2d targetRect;                           // viewer camera px
     cv::Size content;
     double rmsCameraPx = 0, rmsProjectorPx = 0;      // the fit's error at the corners
+    // Whose view the map is right for: "viewer_camera" (a photograph from
+    // where the audience is) or "triangulated" (a virtual viewer
+    // viewerDistanceM from the surface on its axis; the rays met within
+    // rmsGapMm at the corners).
+    std::string view = "viewer_camera";
+    double viewerDistanceM = 0, rmsGapMm = 0;
     std::string path;                                // where it is stored
     uint64_t version = 0;                            // ProjectorFrame::mapVersion
 };
+
+struct BoardCapture;
 
 // The daemon's surface state (loop side).
 struct SurfaceState {
@@ -52,6 +67,10 @@ struct SurfaceState {
     cv::Mat dark;          // black, the projector's size: the projector not showing the board
     cv::Mat secondShown;   // the image last handed to the second output
     uint64_t secondContentVersion = 0, secondShownMap = ~uint64_t{0};
+    // A triangulated calibration waiting for the board camera's frame of the
+    // board, and the timer that gives up on it.
+    std::shared_ptr<BoardCapture> board;
+    Source boardTimer;
 };
 
 // Where the second projector's map is stored beside `path`: its name with
@@ -80,7 +99,29 @@ struct SurfaceCalibration {
     std::string label;  // the photograph's name, for messages
     uint64_t seed = 1;
     std::string mapPath;  // where the map is stored (the second's: secondMapPath)
+    // Triangulated: the board camera's frame instead of a photograph, the
+    // calibrated pair, and the virtual viewer's distance from the surface.
+    bool triangulate = false;
+    std::shared_ptr<const vision::ProCamPair> pair;
+    double viewerDistanceM = 2.5;
 };
+
+// The virtual viewer of a triangulated calibration, in the board camera's
+// frame (X_viewer = R (X_camera - centre), pixels by K, no distortion).
+struct SurfaceViewer {
+    Eigen::Matrix3d K = Eigen::Matrix3d::Identity(), R = Eigen::Matrix3d::Identity();
+    Eigen::Vector3d centre = Eigen::Vector3d::Zero();
+    double distanceM = 0;
+    double rmsGapMm = 0;    // how far apart the two rays passed at the corners, RMS
+    size_t boardCorners = 0;
+};
+
+// The virtual viewer's image: the seed's viewer camera size, so the fit's
+// figures (its pixels) read like a viewer camera's.
+inline const cv::Size kVirtualViewerSize{1024, 768};
+// The worst RMS gap between the camera's and the projector's rays at the
+// corners that is taken for a calibration that still describes the board.
+inline constexpr double kMaxRayGapMm = 10.0;
 
 // Stage one: the photograph, read or rendered, and the board found in it.
 struct SurfaceDetected {
@@ -88,8 +129,26 @@ struct SurfaceDetected {
     cv::Size camera;
     std::vector<cv::Point2d> corners;
     double ms = 0;
+    std::optional<SurfaceViewer> viewer;  // triangulated: the corners are the virtual viewer's
 };
 SurfaceDetected captureAndDetect(const SurfaceCalibration& c);
+
+// Stage one of a triangulated calibration: the board found in the board
+// camera's `frame`, its corners triangulated with `c.pair`, the virtual
+// viewer placed on the surface's axis and the corners as it sees them.
+SurfaceDetected triangulateBoard(const SurfaceCalibration& c, const cv::Mat& frame);
+
+// A triangulated calibration between the command and the board camera's
+// frame (loop side): frames still to let pass, tries left, and whether one
+// is being detected on the worker.
+struct BoardCapture {
+    SurfaceCalibration calibration;
+    uint64_t client = 0;
+    int settle = 0;
+    int tries = 3;
+    bool detecting = false;
+    std::string lastError;
+};
 
 // Stage two: the fit of every projector's corners (`detected`, one per
 // projector), refused when too poor, and the maps stored atomically (the

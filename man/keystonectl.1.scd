@@ -94,6 +94,21 @@ user to it to let them control the daemon.
 	there. A failure says why and keeps the previous map. _--inner_
 	overrides the configured board.
 
+*calibrate surface* *--triangulate* [*--viewer-distance* _M_] [*--inner* _COLS_x_ROWS_]
+	Without a camera where the audience is: project the checkerboard and
+	take the board's own camera frame of it; with the calibrated camera and
+	projector (_calibration.yml_, *calibrate projector*) each corner is
+	triangulated on the surface, and the map is fitted for a virtual viewer
+	on the surface's axis (the normal of the corners' best plane, through
+	their centre) _M_ metres out (default: *viewer_distance* in
+	*keystoned.conf*(5), 2.5). Right where the audience sits roughly in
+	front of the screen; off that axis only a viewer camera knows what they
+	see. The reply and *status* say "view": "triangulated" and how far apart
+	the camera's and projector's rays passed at the corners (_rms_gap_mm_);
+	rays more than 10 mm apart RMS mean the calibration no longer fits the
+	board, and the calibration fails. One projector only. A failure keeps
+	the previous map.
+
 *calibrate projector* *--card* _W_x_H_ [*--record* _DIR_]
 	Calibrate the projector against the camera (the pair of
 	_calibration.yml_) with a plain white card of _W_ x _H_ metres (e.g.

@@ -182,6 +182,11 @@ The simulated rig, with *source* = "sim".
 	The worst surface fit accepted, viewer camera pixels RMS at the
 	corners. Default: 1.0.
 
+*viewer_distance* = _METRES_
+	*calibrate surface --triangulate*: how far from the surface, on its
+	axis, the virtual viewer stands that the map is made for (0.3 to 100).
+	*keystonectl*'s *--viewer-distance* overrides it. Default: 2.5.
+
 *projectors* = 1 | 2
 	Two projectors seen by one viewer camera, as two outputs of this board:
 	*calibrate surface* shows the board on each in turn (the other black),

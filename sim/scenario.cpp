@@ -187,6 +187,16 @@ Motion motionFor(const std::string& name, uint64_t seed) {
                     s.pitch = 3 + 6 * std::sin(2 * kPi * t / 6 + ph2);
                     return shake(s, t, 0.5);
                 }, 1.9, 0, 3};
+    if (name == "screen")
+        return {name, 60, [](double) {
+                    // On a table 2.2 m in front of a curved screen, a little
+                    // to its left and turned towards its middle.
+                    RigState s;
+                    s.C = Eigen::Vector3d(-0.12, 0.0, -2.2);
+                    s.yaw = 4;
+                    s.pitch = 2;
+                    return s;
+                }, 2.2, 4, 2};
     if (name == "hold")
         return {name, 60, [=](double t) {
                     // Held towards the wall: a slow drift of a few degrees
@@ -231,7 +241,7 @@ std::vector<std::string> scenarioNames() {
     return {"still", "sweep", "distance", "tremor", "pan", "handheld", "cylinder", "heightfield", "hold"};
 }
 
-std::vector<std::string> calibrationScenarioNames() { return {"card"}; }
+std::vector<std::string> calibrationScenarioNames() { return {"card", "screen"}; }
 
 Scenario makeScenario(const std::string& name, const ScenarioOptions& options) {
     if (options.frames < 0) throw std::invalid_argument("scenario frames must be >= 0");
@@ -245,6 +255,8 @@ Scenario makeScenario(const std::string& name, const ScenarioOptions& options) {
         surface = makeCylinderSurface(2.0);
     else if (name == "heightfield")
         surface = makeHeightFieldSurface(0.03, 0.9, 0.7);
+    else if (name == "screen")
+        surface = makeCylinderSurface(1.6);
     else
         surface = makePlaneSurface();
 
@@ -295,6 +307,11 @@ Scenario makeScenario(const std::string& name, const ScenarioOptions& options) {
         look.doorEdge = false;
         optics.exposureMs = 8;
         optics.timeSamples = 4;
+    }
+    if (name == "screen") {
+        // A projection screen: plain, no picture frame or door on it.
+        look.pictureFrame = false;
+        look.doorEdge = false;
     }
     Scenario scene{name, Rig(std::move(pair), std::move(surface), look, optics), std::move(poses), frameRate,
                    greenFramePx, testContent(), options.seed, {}, {}, {}, {}};

@@ -16,6 +16,7 @@
 #include <algorithm>
 #include <cerrno>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <ctime>
 #include <filesystem>
@@ -49,6 +50,10 @@ void usage(FILE* out) {
                  "                                project the board, fit the viewer camera's photograph of it\n"
                  "                                (a V4L2 node or libcamera id the daemon captures from, or a\n"
                  "                                file; the simulated rig renders one), store the map\n"
+                 "  calibrate surface --triangulate [--viewer-distance M] [--inner COLSxROWS]\n"
+                 "                                no viewer camera: the board's own calibrated camera and\n"
+                 "                                projector triangulate the board on the surface; the map is\n"
+                 "                                right for a viewer M metres out on the surface's axis\n"
                  "  calibrate projector --card WxH [--record DIR]\n"
                  "                                project crosses onto a card of W x H metres held at several\n"
                  "                                poses; prints the guidance; solves and stores calibration.yml\n"
@@ -224,10 +229,14 @@ void printStatus(const json& r) {
     }
     if (r.contains("prewarp")) std::printf("prewarp:    %s\n", numbers(r["prewarp"], 6).c_str());
     std::printf("mode:       %s\n", r.value("mode", "planar").c_str());
-    if (r.contains("surface") && r["surface"].is_object())
+    if (r.contains("surface") && r["surface"].is_object()) {
         std::printf("surface:    %s (fit %.3f camera px, %.3f projector px RMS)\n",
                     r["surface"].value("map", "?").c_str(), r["surface"].value("rms_camera_px", 0.0),
                     r["surface"].value("rms_projector_px", 0.0));
+        if (r["surface"].value("view", "") == "triangulated")
+            std::printf("            triangulated, for a viewer %.2f m out on the surface's axis\n",
+                        r["surface"].value("viewer_distance_m", 0.0));
+    }
     if (r.contains("surface_error")) std::printf("            %s\n", r["surface_error"].get<std::string>().c_str());
     std::printf("clients:    %llu\n", static_cast<unsigned long long>(r.value("clients", 0ull)));
 }
@@ -258,6 +267,9 @@ void printHuman(const std::string& cmd, const json& r) {
             std::printf("surface map %s: fit %.3f camera px RMS (%.3f worst), %.3f projector px RMS\n",
                         p.value("map", "?").c_str(), p.value("rms_camera_px", 0.0), p.value("max_camera_px", 0.0),
                         p.value("rms_projector_px", 0.0));
+        if (r.value("view", "") == "triangulated")
+            std::printf("triangulated: for a viewer %.2f m out on the surface's axis; the rays met within %.2f mm RMS\n",
+                        r.value("viewer_distance_m", 0.0), r.value("rms_gap_mm", 0.0));
     } else if (cmd == "content") {
         std::printf("%s %s\n", r["content"].value("kind", "?").c_str(), r["content"].value("value", "?").c_str());
     } else {
@@ -288,7 +300,8 @@ int main(int argc, char** argv) {
     bool timeoutGiven = false;
     double retry = 2;
     long count = -1;
-    std::string image, inner, viewerCamera, card, recordDir;
+    std::string image, inner, viewerCamera, card, recordDir, viewerDistance;
+    bool triangulate = false;
     std::vector<std::string> args;
     for (int i = 1; i < argc; ++i) {
         const std::string a = argv[i];
@@ -310,6 +323,8 @@ int main(int argc, char** argv) {
         else if (a == "--image") image = value();
         else if (a == "--inner") inner = value();
         else if (a == "--camera") viewerCamera = value();
+        else if (a == "--triangulate") triangulate = true;
+        else if (a == "--viewer-distance") viewerDistance = value();
         else if (a == "--card") card = value();
         else if (a == "--record") recordDir = value();
         else if (a == "--version") {
@@ -331,9 +346,11 @@ int main(int argc, char** argv) {
         return kUsage;
     }
     const std::string& cmd = args[0];
-    if ((!image.empty() || !inner.empty() || !viewerCamera.empty() || !card.empty() || !recordDir.empty()) &&
+    if ((!image.empty() || !inner.empty() || !viewerCamera.empty() || !card.empty() || !recordDir.empty() ||
+         triangulate || !viewerDistance.empty()) &&
         cmd != "calibrate") {
-        std::fprintf(stderr, "keystonectl: --camera, --image, --inner, --card and --record belong to calibrate\n");
+        std::fprintf(stderr, "keystonectl: --camera, --image, --inner, --card, --record, --triangulate and "
+                             "--viewer-distance belong to calibrate\n");
         return kUsage;
     }
     bool liveCalibration = false;
@@ -370,7 +387,7 @@ int main(int argc, char** argv) {
         request["mode"] = args[1];
     } else if (cmd == "calibrate" && args.size() == 2 && (args[1] == "projector" || args[1] == "abort")) {
         request["what"] = args[1];
-        if (!image.empty() || !inner.empty() || !viewerCamera.empty() ||
+        if (!image.empty() || !inner.empty() || !viewerCamera.empty() || triangulate || !viewerDistance.empty() ||
             (args[1] == "abort" && (!card.empty() || !recordDir.empty()))) {
             std::fprintf(stderr, "keystonectl: calibrate %s takes %s\n", args[1].c_str(),
                          args[1] == "abort" ? "no options" : "--card WxH [--record DIR] only");
@@ -419,6 +436,24 @@ int main(int argc, char** argv) {
         if (!image.empty() && !viewerCamera.empty()) {
             std::fprintf(stderr, "keystonectl: calibrate surface takes --camera or --image, not both\n");
             return kUsage;
+        }
+        if (triangulate && (!image.empty() || !viewerCamera.empty())) {
+            std::fprintf(stderr, "keystonectl: --triangulate takes no --camera or --image: the board's camera sees the board\n");
+            return kUsage;
+        }
+        if (!viewerDistance.empty() && !triangulate) {
+            std::fprintf(stderr, "keystonectl: --viewer-distance belongs to --triangulate\n");
+            return kUsage;
+        }
+        if (triangulate) request["triangulate"] = true;
+        if (!viewerDistance.empty()) {
+            char* end = nullptr;
+            const double m = std::strtod(viewerDistance.c_str(), &end);
+            if (end == viewerDistance.c_str() || *end != '\0' || !(m >= 0.3 && m <= 100)) {
+                std::fprintf(stderr, "keystonectl: --viewer-distance takes metres, 0.3 to 100, e.g. 2.5\n");
+                return kUsage;
+            }
+            request["viewer_distance"] = m;
         }
         if (!viewerCamera.empty()) request["camera"] = viewerCamera;
         if (!image.empty()) {

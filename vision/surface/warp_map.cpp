@@ -40,7 +40,8 @@ WarpMap makeWarpMap(const SurfaceMapping& mapping, const cv::Rect2d& targetRect,
     return w;
 }
 
-std::string serializeWarpMap(const WarpMap& map, double rmsCameraPx, double rmsProjectorPx) {
+std::string serializeWarpMap(const WarpMap& map, double rmsCameraPx, double rmsProjectorPx,
+                             const std::function<void(cv::FileStorage&)>& extra) {
     cv::FileStorage fs(".yml", cv::FileStorage::WRITE | cv::FileStorage::MEMORY);
     fs << "map_x" << map.mapX << "map_y" << map.mapY;
     fs << "target_rect" << cv::Mat(cv::Matx14d(map.targetRect.x, map.targetRect.y, map.targetRect.width,
@@ -48,6 +49,7 @@ std::string serializeWarpMap(const WarpMap& map, double rmsCameraPx, double rmsP
     fs << "content_width" << map.content.width << "content_height" << map.content.height;
     fs << "fit_rms_camera_px" << rmsCameraPx << "fit_rms_projector_px" << rmsProjectorPx;
     if (!map.blend.empty()) fs << "blend_mask" << map.blend;
+    if (extra) extra(fs);
     return fs.releaseAndGetString();
 }
 

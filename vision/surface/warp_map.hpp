@@ -7,6 +7,7 @@
 // shown) or p lies outside the part of the projector the fit is valid for.
 #pragma once
 
+#include <functional>
 #include <opencv2/core.hpp>
 #include <string>
 
@@ -31,8 +32,10 @@ WarpMap makeWarpMap(const SurfaceMapping& mapping, const cv::Rect2d& targetRect,
 
 // MAP.yml of CONVENTIONS.md (map_x, map_y, target_rect) plus the fit's
 // figures and, where there is one, `blend_mask`, as FileStorage YAML text
-// (the caller stores it atomically).
-std::string serializeWarpMap(const WarpMap& map, double rmsCameraPx, double rmsProjectorPx);
+// (the caller stores it atomically); `extra` writes more keys after them
+// (what the map was made from), which parseWarpMap ignores.
+std::string serializeWarpMap(const WarpMap& map, double rmsCameraPx, double rmsProjectorPx,
+                             const std::function<void(cv::FileStorage&)>& extra = {});
 // Parses it back; throws std::runtime_error naming `origin` and the key on a
 // missing key, a wrong type or size, or non-finite numbers.
 WarpMap parseWarpMap(const std::string& yaml, const std::string& origin);
