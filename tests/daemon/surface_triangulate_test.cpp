@@ -13,6 +13,7 @@
 #include <sys/wait.h>
 
 #include <Eigen/Geometry>
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <fstream>
@@ -160,7 +161,10 @@ TEST(DaemonSurfaceTriangulated, MapIsRightFromTheVirtualViewerAndSurvivesABadCal
     // normal (the cylinder's, at the middle of the picture) within degrees.
     const cv::FileStorage fs(stored, cv::FileStorage::READ | cv::FileStorage::MEMORY);
     const Eigen::Vector3d axis = matrix(fs, "viewer_R").row(2).transpose();
-    EXPECT_GT(axis.dot(scene.wallPoses.front().R.col(2)), std::cos(10 * std::numbers::pi / 180)) << axis.transpose();
+    const double cosine = axis.dot(scene.wallPoses.front().R.col(2));
+    std::printf("the virtual viewer's axis %.2f degrees from the screen's normal\n",
+                std::acos(std::min(1.0, cosine)) * 180 / std::numbers::pi);
+    EXPECT_GT(cosine, std::cos(10 * std::numbers::pi / 180)) << axis.transpose();
 
     json s = c.request({{"cmd", "status"}});
     EXPECT_EQ(s["mode"], "surface") << s.dump();
