@@ -45,15 +45,22 @@ SurfaceFit fitSurface(const std::vector<ProjectorCorners>& projectors, cv::Size 
         }
         fit.mappings.push_back(std::move(m));
     }
+    std::vector<double> extendPx(fit.mappings.size(), 0.0);
+    if (options.extendBeyondGrid && projectors.size() == 1) {
+        // (Several projectors keep to their grids: the blend masks share the
+        // light inside the coverages the grids outline.)
+        fit.extensions.push_back(gridExtension(fit.mappings[0], projectors[0].projector, options.bezier));
+        extendPx[0] = fit.extensions[0].px;
+    }
     std::vector<std::vector<Eigen::Vector2d>> outlines;
-    for (const auto& m : fit.mappings) outlines.push_back(cameraOutline(m));
+    for (size_t i = 0; i < fit.mappings.size(); ++i) outlines.push_back(cameraOutline(fit.mappings[i], 4, extendPx[i]));
     fit.targetRect = largestAspectRect(outlines, static_cast<double>(content.width) / content.height, options.cellPx);
     if (fit.targetRect.width < 2 || fit.targetRect.height < 2) {
         fit.reason = "no room for the content inside the coverage";
         return fit;
     }
     for (size_t i = 0; i < projectors.size(); ++i)
-        fit.maps.push_back(makeWarpMap(fit.mappings[i], fit.targetRect, content, projectors[i].projector));
+        fit.maps.push_back(makeWarpMap(fit.mappings[i], fit.targetRect, content, projectors[i].projector, extendPx[i]));
     if (projectors.size() > 1) {
         std::vector<cv::Size> sizes;
         for (const auto& p : projectors) sizes.push_back(p.projector);

@@ -9,6 +9,7 @@
 #include <string>
 #include <vector>
 
+#include "vision/surface/extension.hpp"
 #include "vision/surface/mapping.hpp"
 #include "vision/surface/warp_map.hpp"
 
@@ -26,6 +27,9 @@ struct SurfaceFitOptions {
     // a mislabelled corner or a surface the patches cannot follow.
     double maxRmsCameraPx = 1.0;
     double cellPx = 0.5;  // display-area search resolution, camera px
+    // One projector: let the rectangle and the map reach beyond the corner
+    // grid as far as the fit is shown to extrapolate (extension.hpp).
+    bool extendBeyondGrid = false;
 };
 
 struct SurfaceFit {
@@ -35,6 +39,7 @@ struct SurfaceFit {
     std::vector<WarpMap> maps;     // per projector
     std::vector<cv::Mat> blend;    // per projector; empty with one projector
     cv::Rect2d targetRect;
+    std::vector<GridExtension> extensions;  // per projector, with extendBeyondGrid
 };
 
 SurfaceFit fitSurface(const std::vector<ProjectorCorners>& projectors, cv::Size inner, cv::Size content,
