@@ -288,6 +288,7 @@ Config parseConfig(const std::string& text, const std::string& path) {
                            }},
                           {"max_rms_px", r.number(&c.surfaceMaxRmsPx, 0.0001, 100)},
                           {"viewer_distance", r.number(&c.surfaceViewerDistanceM, 0.3, 100)},
+                          {"extend", r.boolean(&c.surfaceExtend)},
                           {"projectors", r.integer(&c.surfaceProjectors, 1, 2)},
                           {"second_connector", r.string(&c.surfaceSecondConnector, nonEmpty)},
                       });

@@ -98,6 +98,7 @@ struct Config {
     int surfaceInnerRows = 9;
     double surfaceMaxRmsPx = 1.0;           // a fit worse than this (camera px) is refused
     double surfaceViewerDistanceM = 2.5;    // calibrate surface --triangulate: the virtual viewer's distance
+    bool surfaceExtend = true;              // one projector: beyond the corner grid where the fit holds there
     // Two projectors, two outputs of this board: the second is headless
     // (simulated rig, tests) or, with display kind = "kms", the connector
     // below on the same card. One calibration fits and blends both.

@@ -718,6 +718,7 @@ void Daemon::reload() {
     config_.surfaceInnerRows = next.surfaceInnerRows;
     config_.surfaceMaxRmsPx = next.surfaceMaxRmsPx;
     config_.surfaceViewerDistanceM = next.surfaceViewerDistanceM;
+    config_.surfaceExtend = next.surfaceExtend;
     config_.calibrationSettleFrames = next.calibrationSettleFrames;
     config_.calibrationMaxErrorPx = next.calibrationMaxErrorPx;
     server_->setControlGroup(resolveGroup(config_.controlGroup));

@@ -262,6 +262,7 @@ std::optional<nlohmann::json> Daemon::calibrateSurface(const Request& request, R
     }
     c.content = cv::Size(config_.contentWidth, config_.contentHeight);
     c.maxRmsPx = config_.surfaceMaxRmsPx;
+    c.extend = config_.surfaceExtend;
     c.seed = config_.simSeed + framesProcessed_;
     c.mapPath = statePath(config_, config_.surfaceMap);
     c.projectors = config_.surfaceProjectors;

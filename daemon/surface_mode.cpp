@@ -141,6 +141,7 @@ SurfaceStored fitAndStore(const SurfaceCalibration& c, const std::vector<Surface
         }
         vision::surface::SurfaceFitOptions options;
         options.maxRmsCameraPx = c.maxRmsPx;
+        options.extendBeyondGrid = c.extend;
         const vision::surface::SurfaceFit fit =
             vision::surface::fitSurface(corners, c.pattern->inner, c.content, detected.front().camera, options);
         if (!fit.ok) {
@@ -180,6 +181,12 @@ SurfaceStored fitAndStore(const SurfaceCalibration& c, const std::vector<Surface
                      {"patches", m.cellsCamFromProj},
                      {"target_rect", {r.x, r.y, r.width, r.height}},
                      {"view", detected.front().viewer ? "triangulated" : "viewer_camera"}};
+        if (!fit.extensions.empty()) {
+            const auto& e = fit.extensions.front();
+            s.figures["extended_px"] = e.px;
+            s.figures["ring_rms_camera_px"] = e.ringRmsPx;
+            if (!e.reason.empty()) s.figures["not_extended"] = e.reason;
+        }
         if (const auto& viewer = detected.front().viewer) {
             s.figures["viewer_distance_m"] = viewer->distanceM;
             s.figures["viewer_centre"] = {viewer->centre.x(), viewer->centre.y(), viewer->centre.z()};

@@ -91,6 +91,7 @@ struct SurfaceCalibration {
     int lit = 0;         // the projector showing the board for this capture
     cv::Size content;
     double maxRmsPx = 1.0;
+    bool extend = true;  // [surface] extend
     // The photograph: a passed descriptor, else a path, else (neither)
     // rendered by the simulated viewer camera.
     std::shared_ptr<drivers::UniqueFd> fd;

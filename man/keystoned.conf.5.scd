@@ -187,6 +187,15 @@ The simulated rig, with *source* = "sim".
 	axis, the virtual viewer stands that the map is made for (0.3 to 100).
 	*keystonectl*'s *--viewer-distance* overrides it. Default: 2.5.
 
+*extend* = true | false
+	One projector: let the picture reach beyond the checkerboard's corner
+	grid into the projector's margin, by up to one square, where the fit
+	is shown to extrapolate there (refitted without the grid's outer ring
+	of corners, it finds that ring within 0.5 camera px RMS and 1 px
+	worst); otherwise, and with two projectors, the picture keeps inside
+	the grid. The reply of *calibrate surface* says how far
+	(_extended_px_) or why not (_not_extended_). Default: true.
+
 *projectors* = 1 | 2
 	Two projectors seen by one viewer camera, as two outputs of this board:
 	*calibrate surface* shows the board on each in turn (the other black),

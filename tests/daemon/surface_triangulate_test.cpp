@@ -153,8 +153,9 @@ TEST(DaemonSurfaceTriangulated, MapIsRightFromTheVirtualViewerAndSurvivesABadCal
     const sim::Scenario scene = sim::makeScenario("screen", o);
     const Score score = scoreFromTheViewer(stored, scene);
     std::printf("triangulated through the daemon: %d pixels, %.3f px RMS, %.3f px worst from the virtual viewer; "
-                "fit %.3f px RMS at the corners, rays %.2f mm apart RMS\n",
-                score.pixels, score.rms, score.worst, r.value("rms_camera_px", 0.0), r.value("rms_gap_mm", 0.0));
+                "fit %.3f px RMS at the corners, rays %.2f mm apart RMS; rectangle %s, extended %.1f projector px\n",
+                score.pixels, score.rms, score.worst, r.value("rms_camera_px", 0.0), r.value("rms_gap_mm", 0.0),
+                r["target_rect"].dump().c_str(), r.value("extended_px", 0.0));
     EXPECT_GT(score.pixels, 854 * 480 / 9 / 4);
     EXPECT_LT(score.rms, 1.0);
     // The viewer stands on the screen's axis: it looks along the wall's
@@ -203,6 +204,8 @@ TEST(DaemonSurfaceTriangulated, MapIsRightFromTheVirtualViewerAndSurvivesABadCal
 TEST(SurfaceTriangulatedConfig, ViewerDistanceIsReadAndChecked) {
     EXPECT_EQ(parseConfig("", "t.conf").surfaceViewerDistanceM, 2.5);
     EXPECT_EQ(parseConfig("[surface]\nviewer_distance = 4\n", "t.conf").surfaceViewerDistanceM, 4.0);
+    EXPECT_TRUE(parseConfig("", "t.conf").surfaceExtend);
+    EXPECT_FALSE(parseConfig("[surface]\nextend = false\n", "t.conf").surfaceExtend);
     for (const char* bad : {"0.1", "101", "\"far\""}) {
         try {
             parseConfig(std::string("[surface]\nviewer_distance = ") + bad + "\n", "t.conf");
