@@ -130,6 +130,11 @@ private:
     bool liveOutput(ProjectorFrame& out);
     void liveStatus(nlohmann::json& j) const;
     void solveLive();
+    // `calibrate camera` (daemon/live_camera_calibration.cpp).
+    std::optional<nlohmann::json> startLiveCamera(const Request& request, RequestContext& context,
+                                                  std::unique_ptr<LiveCalibration> live);
+    void liveCameraFrame(const drivers::Frame& frame);
+    void solveLiveCamera();
     // The file or directory a request names: the descriptor it passed, or
     // (root and the daemon's user only) nullptr and the path in `*path`. An
     // error reply when neither may be used.

@@ -75,17 +75,19 @@ std::optional<nlohmann::json> Daemon::calibrateLive(const Request& request, Requ
     }
     if (live_) return errorReply(errc::kFailed, "a " + live_->what + " calibration is already running");
     if (surface_.pattern) return errorReply(errc::kFailed, "a surface calibration is running; try again after it");
-    if (!pair_ && !cameraOnly_)
+    const bool camera = request.calibrate == "camera";
+    if (!camera && !pair_ && !cameraOnly_)
         return errorReply(errc::kFailed, "calibrate projector needs the camera's intrinsics, and there is no "
-                                         "calibration: make one with keystone-tool calibrate-camera first");
+                                         "calibration: make one with keystonectl calibrate camera first");
     if (!source_) return errorReply(errc::kFailed, "no camera: " + sourceProblem_);
+    if (camera && lastCamera_.empty())
+        return errorReply(errc::kFailed, "no camera frame yet; try again in a moment");
     // The crosses fill the projector image the pair is for; a new board's
     // is the display's.
     const cv::Size projector = pair_ ? cv::Size(pair_->projector.width, pair_->projector.height)
                                      : display_->snapshot().size();
-    if (projector.empty())
+    if (projector.empty() && !camera)
         return errorReply(errc::kFailed, "the projector's size is not known yet (nothing shown); try again");
-    const vision::CameraModel& camera = pair_ ? pair_->camera : *cameraOnly_;
     auto live = std::make_unique<LiveCalibration>();
     live->what = request.calibrate;
     live->client = context.client;
@@ -101,13 +103,24 @@ std::optional<nlohmann::json> Daemon::calibrateLive(const Request& request, Requ
             }
         }
     }
+    if (camera) {
+        if (!projector.empty()) live->dark = cv::Mat(projector, CV_8UC3, cv::Scalar::all(0));
+        return startLiveCamera(request, context, std::move(live));
+    }
     vision::ProCamSessionOptions o;
     o.settleFrames = config_.calibrationSettleFrames;
+    // Eight poses at least, whatever the coverage: on a 320x240 camera six
+    // leave R some 0.09 degrees off, eight 0.05 (the simulated session).
+    o.minPoses = 8;
     o.keepFrames = live->recordDir != nullptr;
     const vision::CrossGrid grid = crossGridFor(projector.width, projector.height);
-    live->procam = std::make_unique<vision::ProCamSession>(camera, grid,
+    live->procam = std::make_unique<vision::ProCamSession>(pair_ ? pair_->camera : *cameraOnly_, grid,
                                                            Eigen::Vector2d(request.cardWidth, request.cardHeight), o);
     live_ = std::move(live);
+    // On the simulated rig the person starts the card session's poses now,
+    // as a person starts when asked: the poses the calibration sees do not
+    // then depend on how long the daemon ran before.
+    if (sim_) sim_->restartScript();
     nlohmann::json e = event("projector", "started");
     e["card"] = {request.cardWidth, request.cardHeight};
     e["crosses"] = grid.count();
@@ -122,6 +135,7 @@ std::optional<nlohmann::json> Daemon::calibrateLive(const Request& request, Requ
 }
 
 void Daemon::liveFrame(const drivers::Frame& frame) {
+    if (live_ && !live_->solving && live_->camera) liveCameraFrame(frame);
     if (!live_ || live_->solving || !live_->procam) return;
     const auto& cam = live_->procam->camera();
     if (frame.image.cols != cam.width || frame.image.rows != cam.height || frame.image.type() != CV_8UC3) return;
@@ -138,6 +152,13 @@ void Daemon::liveFrame(const drivers::Frame& frame) {
 }
 
 bool Daemon::liveOutput(ProjectorFrame& out) {
+    if (live_ && live_->camera && !live_->dark.empty()) {
+        // Dark while the camera is calibrated: the picture would paint
+        // over the printed board.
+        showUnwarped(live_->dark, out);
+        out.map.reset();
+        return true;
+    }
     if (!live_ || live_->solving || !live_->procam) return false;
     showUnwarped(live_->procam->pattern(), out);
     out.map.reset();
@@ -152,6 +173,11 @@ void Daemon::liveStatus(nlohmann::json& j) const {
         p["poses"] = live_->procam->poses();
         p["guidance"] = live_->procam->guidance();
         p["missing"] = live_->procam->missing();
+    }
+    if (live_->camera) {
+        p["views"] = live_->camera->viewCount();
+        p["guidance"] = live_->camera->guidance();
+        p["missing"] = live_->camera->missing();
     }
     j["calibration_progress"] = p;
 }

@@ -110,7 +110,7 @@ const char* toString(ContentKind k) {
 namespace {
 
 // calibrate projector {"card": [w, h]}, camera {"inner": [cols, rows],
-// "square": metres}, abort {}.
+// "square": metres}, both with an optional "dir" (and "fd"), abort {}.
 ParseResult parseLiveCalibration(const json& j, const std::string& cmd, Request request) {
     const auto number = [&](const json& v, double lo, double hi, double* out) {
         if (!v.is_number()) return false;
@@ -121,14 +121,19 @@ ParseResult parseLiveCalibration(const json& j, const std::string& cmd, Request 
         if (auto e = onlyKeys(j, cmd, {"what"})) return *e;
         return request;
     }
-    if (request.calibrate == "projector") {
-        if (auto e = onlyKeys(j, cmd, {"what", "card", "dir", "fd"})) return *e;
+    // Where the session is recorded (--record DIR), for both.
+    const auto recordDir = [&]() -> std::optional<ProtocolError> {
         if (auto e = passedFd(j, &request.passedFd)) return *e;
         if (j.contains("dir")) {
             if (auto e = nonEmptyString(j, "dir", &request.dir)) return *e;
         } else if (request.passedFd) {
             return bad("'fd' needs 'dir'");
         }
+        return std::nullopt;
+    };
+    if (request.calibrate == "projector") {
+        if (auto e = onlyKeys(j, cmd, {"what", "card", "dir", "fd"})) return *e;
+        if (auto e = recordDir()) return *e;
         const auto it = j.find("card");
         if (it == j.end()) return bad("'calibrate' 'projector' needs 'card': [width, height] in metres");
         if (!it->is_array() || it->size() != 2 || !number((*it)[0], 0.05, 3.0, &request.cardWidth) ||
@@ -136,7 +141,8 @@ ParseResult parseLiveCalibration(const json& j, const std::string& cmd, Request 
             return bad("'card' must be [width, height], metres, 0.05 .. 3 each");
         return request;
     }
-    if (auto e = onlyKeys(j, cmd, {"what", "inner", "square"})) return *e;
+    if (auto e = onlyKeys(j, cmd, {"what", "inner", "square", "dir", "fd"})) return *e;
+    if (auto e = recordDir()) return *e;
     const auto inner = j.find("inner");
     if (inner == j.end() || !inner->is_array() || inner->size() != 2 || !(*inner)[0].is_number_integer() ||
         !(*inner)[1].is_number_integer())

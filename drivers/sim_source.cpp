@@ -29,8 +29,8 @@ void SimSource::skip(uint64_t frames) { tick_ += frames; }
 bool SimSource::next(Frame* frame) {
     const auto count = static_cast<uint64_t>(scenario_.frameCount());
     if (count == 0) return false;
-    if (!options_.loop && tick_ >= count) return false;
-    const int index = static_cast<int>(tick_ % count);
+    if (!options_.loop && tick_ - origin_ >= count) return false;
+    const int index = static_cast<int>((tick_ - origin_) % count);
     if (index == 0 && !first_.empty()) frame->image = first_;
     else frame->image = scenario_.renderFrame(index, projectorImage_);
     first_.release();

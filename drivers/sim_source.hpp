@@ -34,6 +34,11 @@ public:
     // Lets `frames` frames of simulated time pass unseen: the daemon calls it
     // for the ticks it dropped, so the simulated world keeps real time.
     void skip(uint64_t frames);
+    // The scenario starts over from its first frame with the next one, as
+    // a person starts a calibration session when the daemon asks for it:
+    // what a calibration sees then does not depend on how long the daemon
+    // ran before it began. Timestamps go on rising.
+    void restartScript() { origin_ = tick_; }
 
     const sim::Scenario& scenario() const { return scenario_; }
     const vision::ProCamPair& calibration() const { return scenario_.rig.pair(); }
@@ -45,6 +50,7 @@ private:
     cv::Mat first_;  // frame 0, rendered by the constructor, until used or the projector image changes
     uint64_t sequence_ = 0;  // frames delivered
     uint64_t tick_ = 0;      // frames of simulated time, delivered or skipped
+    uint64_t origin_ = 0;    // the tick the scenario's frame 0 was last at
 };
 
 }  // namespace keystone::drivers

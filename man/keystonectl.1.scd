@@ -28,7 +28,8 @@ user to it to let them control the daemon.
 
 *--timeout* _SECONDS_
 	How long to wait for the reply; 0 waits for ever. Default: 10 (120 for
-	*calibrate surface*, for ever for *calibrate projector*).
+	*calibrate surface*, for ever for *calibrate projector* and *calibrate
+	camera*).
 
 *--retry* _SECONDS_
 	How long a refused connection or a *busy* reply (nothing was done) is
@@ -106,7 +107,7 @@ user to it to let them control the daemon.
 	(41 crosses); next: move the card to a new pose (turn the card: left
 	edge nearer)"; "the card moved while the crosses were shown"). It wants
 	the card turned each way, near and far, and crosses in every quarter
-	of the picture; it finishes after 6 poses that cover these, or 12.
+	of the picture; it finishes after 8 poses that cover these, or 12.
 	The daemon then solves (a bundle adjustment of the projector and the
 	card poses), reports the back-projection error of crosses held out of
 	the fit, writes _calibration.yml_ atomically and tracks with it. A
@@ -114,6 +115,31 @@ user to it to let them control the daemon.
 	kept. Without *--timeout* keystonectl waits as long as it takes.
 	*--record* _DIR_ (opened with your rights, created when missing) keeps
 	the session's frames there, for *keystone-tool calibrate-procam*.
+
+*calibrate camera* *--inner* _COLS_x_ROWS_ *--square* _METRES_ [*--record* _DIR_]
+	Measure the camera's intrinsics (focal lengths, centre, lens
+	distortion) with a printed checkerboard of _COLS_ x _ROWS_ inner
+	corners and squares of _METRES_ (e.g. *--inner* 9x6 *--square* 0.025),
+	glued flat to card. The projector goes dark; hold the whole board in
+	front of the camera and keep it still: when the board has stayed put
+	for a few frames at a pose unlike those taken, the view is taken. Then
+	move to a new pose. keystonectl prints the daemon's guidance as it
+	comes ("view 4 taken (turned -24 deg left-right, 11 up-down, 9% of the
+	view); next: move the board to a new pose (tilt left: the board's left
+	edge nearer)"). It wants the board turned each way by about 20
+	degrees, near (over a fifth of the view) and far, and corners of the
+	board in every part of the view, its corners above all ("corners of
+	the view not covered: top left"); it finishes after 10 views that
+	cover these, or 20. The daemon then solves with OpenCV's
+	calibrateCamera (the views that do not fit dropped, as
+	*keystone-tool calibrate-camera* does), writes the camera's keys of
+	_calibration.yml_ atomically, keeping the projector's, and tracks with
+	the new intrinsics. A result whose RMS reprojection error is above
+	*calibration.max_error_px* is refused and the file kept. A projector
+	calibration made with the old intrinsics is kept too: run *calibrate
+	projector* after it. *--record* _DIR_ (opened with your rights,
+	created when missing) keeps the views there as board-NN.png, for
+	*keystone-tool calibrate-camera*.
 
 *calibrate abort*
 	Stop a running live calibration; the calibration in use and its file

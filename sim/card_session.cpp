@@ -59,21 +59,21 @@ Pose cardInCamera(const CardSession& session, const vision::ProCamPair& pair, si
     return card;
 }
 
-std::function<Pose(double)> cardMotion(const CardSession& session, const vision::ProCamPair& pair, uint64_t seed) {
-    const Pose wall = cardSessionWall();
-    std::vector<Pose> poses;
-    for (size_t i = 0; i < session.placements.size(); ++i) {
-        const Pose c = cardInCamera(session, pair, i);
-        poses.push_back({wall.R.transpose() * c.R, wall.toWall(c.t)});
-    }
+namespace {
+
+// Poses (card frame -> wall frame) held one after another, each for
+// holdSeconds and carried smoothly to the next over moveSeconds, with a
+// hand's tremor on top; the sequence repeats.
+std::function<Pose(double)> heldMotion(std::vector<Pose> poses, double holdSeconds, double moveSeconds,
+                                       double tremorMm, double tremorDeg, uint64_t seed) {
     detail::Random r(seed ^ 0xca7d5e55ULL);
     double f[6], ph[6];
     for (int k = 0; k < 6; ++k) {
         f[k] = r.uniform(7.0, 12.0);
         ph[k] = r.uniform(0, 2 * std::numbers::pi);
     }
-    const double period = session.holdSeconds + session.moveSeconds;
-    const double total = session.seconds();
+    const double period = holdSeconds + moveSeconds;
+    const double total = static_cast<double>(poses.size()) * period;
     return [=](double t) {
         if (poses.empty()) return Pose{};
         double u = std::fmod(t, total);
@@ -83,22 +83,75 @@ std::function<Pose(double)> cardMotion(const CardSession& session, const vision:
         const Pose& a = poses[i];
         const Pose& b = poses[(i + 1) % poses.size()];
         Pose p = a;
-        if (within > session.holdSeconds) {
-            const double w = smoothStep((within - session.holdSeconds) / session.moveSeconds);
+        if (within > holdSeconds) {
+            const double w = smoothStep((within - holdSeconds) / moveSeconds);
             p.R = Eigen::Quaterniond(a.R).slerp(w, Eigen::Quaterniond(b.R)).toRotationMatrix();
             p.t = (1 - w) * a.t + w * b.t;
         }
         // Tremor: a few sinusoids in the 7-12 Hz band.
         const auto wave = [&](int k) { return std::sin(2 * std::numbers::pi * f[k] * t + ph[k]); };
-        const Eigen::Vector3d dt = 1e-3 * session.tremorMm * Eigen::Vector3d(wave(0), wave(1), 0.5 * wave(2));
-        const Eigen::Matrix3d dR = (Eigen::AngleAxisd(session.tremorDeg * kDeg * wave(3), Eigen::Vector3d::UnitX()) *
-                                    Eigen::AngleAxisd(session.tremorDeg * kDeg * wave(4), Eigen::Vector3d::UnitY()) *
-                                    Eigen::AngleAxisd(session.tremorDeg * kDeg * wave(5), Eigen::Vector3d::UnitZ()))
+        const Eigen::Vector3d dt = 1e-3 * tremorMm * Eigen::Vector3d(wave(0), wave(1), 0.5 * wave(2));
+        const Eigen::Matrix3d dR = (Eigen::AngleAxisd(tremorDeg * kDeg * wave(3), Eigen::Vector3d::UnitX()) *
+                                    Eigen::AngleAxisd(tremorDeg * kDeg * wave(4), Eigen::Vector3d::UnitY()) *
+                                    Eigen::AngleAxisd(tremorDeg * kDeg * wave(5), Eigen::Vector3d::UnitZ()))
                                        .toRotationMatrix();
         p.R = p.R * dR;
         p.t += dt;
         return p;
     };
+}
+
+}  // namespace
+
+std::function<Pose(double)> cardMotion(const CardSession& session, const vision::ProCamPair& pair, uint64_t seed) {
+    const Pose wall = cardSessionWall();
+    std::vector<Pose> poses;
+    for (size_t i = 0; i < session.placements.size(); ++i) {
+        const Pose c = cardInCamera(session, pair, i);
+        poses.push_back({wall.R.transpose() * c.R, wall.toWall(c.t)});
+    }
+    return heldMotion(std::move(poses), session.holdSeconds, session.moveSeconds, session.tremorMm,
+                      session.tremorDeg, seed);
+}
+
+BoardSession defaultBoardSession() {
+    BoardSession s;
+    // What a person guided by "tilt left", "closer" and "corners of the view
+    // not covered" shows: the board near and far, turned each way by 20-35
+    // degrees, and carried into every corner of the view.
+    s.placements = {
+        {0.0, 0.0, 0.45, 0, 0, 0},         {0.0, 0.0, 0.34, 0, 25, 0},      {-0.6, -0.55, 0.65, 25, 10, 4},
+        {0.6, -0.55, 0.65, -25, 10, -3},   {-0.6, 0.55, 0.65, 25, -12, -5}, {0.6, 0.55, 0.65, -25, -12, 3},
+        {0.0, 0.0, 0.36, 0, -25, 2},       {-0.3, 0.0, 0.42, 35, 0, 0},     {0.3, 0.0, 0.42, -35, 0, -2},
+        {0.0, -0.6, 0.70, 10, 25, 0},      {0.0, 0.6, 0.70, -10, -25, 0},   {-0.65, 0.0, 0.70, -20, 15, 6},
+        {0.65, 0.0, 0.70, 20, -15, -6},    {0.0, 0.0, 0.80, 15, 15, 0},
+    };
+    return s;
+}
+
+Pose boardInCamera(const BoardSession& session, const vision::CameraModel& camera, size_t i) {
+    const BoardPlacement& p = session.placements.at(i);
+    const Eigen::Vector2d x(0.5 * (camera.width - 1) * (1 + 0.8 * p.u), 0.5 * (camera.height - 1) * (1 + 0.8 * p.v));
+    const Eigen::Vector3d dir = camera.K.inverse() * x.homogeneous();
+    Pose board;
+    board.t = p.depth / dir.z() * dir;
+    board.R = (Eigen::AngleAxisd(-p.yawDeg * kDeg, Eigen::Vector3d::UnitY()) *
+               Eigen::AngleAxisd(p.pitchDeg * kDeg, Eigen::Vector3d::UnitX()) *
+               Eigen::AngleAxisd(p.rollDeg * kDeg, Eigen::Vector3d::UnitZ()))
+                  .toRotationMatrix();
+    return board;
+}
+
+std::function<Pose(double)> boardMotion(const BoardSession& session, const vision::CameraModel& camera,
+                                        uint64_t seed) {
+    const Pose wall = cardSessionWall();
+    std::vector<Pose> poses;
+    for (size_t i = 0; i < session.placements.size(); ++i) {
+        const Pose c = boardInCamera(session, camera, i);
+        poses.push_back({wall.R.transpose() * c.R, wall.toWall(c.t)});
+    }
+    return heldMotion(std::move(poses), session.holdSeconds, session.moveSeconds, session.tremorMm,
+                      session.tremorDeg, seed);
 }
 
 }  // namespace keystone::sim

@@ -50,4 +50,42 @@ std::function<Pose(double)> cardMotion(const CardSession& session, const vision:
 // Placement i's card pose, card frame -> camera frame, without tremor.
 Pose cardInCamera(const CardSession& session, const vision::ProCamPair& pair, size_t i);
 
+// A camera calibration session: a printed checkerboard (inner corners
+// `inner`, squares of `squareMetres`, a margin of one square of paper
+// round it) held by hand in front of the camera, pose after pose, carried
+// between them the same way as the card.
+struct BoardPlacement {
+    double u = 0, v = 0;  // where the board's centre is in the camera image, -1 .. 1 each way
+    double depth = 0.5;   // metres along the camera's axis
+    double yawDeg = 0, pitchDeg = 0, rollDeg = 0;  // as CardPlacement's
+};
+
+struct BoardSession {
+    cv::Size inner{9, 6};
+    double squareMetres = 0.025;
+    std::vector<BoardPlacement> placements;
+    double holdSeconds = 0.4;
+    double moveSeconds = 0.3;
+    double tremorMm = 0.3;
+    double tremorDeg = 0.04;
+    cv::Size squares() const { return {inner.width + 1, inner.height + 1}; }
+    // The paper: the squares and a one-square margin.
+    Eigen::Vector2d paperSize() const {
+        return {(inner.width + 3) * squareMetres, (inner.height + 3) * squareMetres};
+    }
+    double seconds() const { return static_cast<double>(placements.size()) * (holdSeconds + moveSeconds); }
+};
+
+// The default session: a 9x6 board of 25 mm squares at 14 poses,
+// 0.34 .. 0.8 m, turned up to 35 degrees, into every corner of the view.
+BoardSession defaultBoardSession();
+
+// Placement i's board pose, board frame -> camera frame, without tremor.
+Pose boardInCamera(const BoardSession& session, const vision::CameraModel& camera, size_t i);
+
+// The board's pose in the wall frame (cardSessionWall) at time t, for
+// WallLook::cardMotion; `seed` sets the tremor's phases.
+std::function<Pose(double)> boardMotion(const BoardSession& session, const vision::CameraModel& camera,
+                                        uint64_t seed);
+
 }  // namespace keystone::sim

@@ -289,6 +289,34 @@ cv::Mat Rig::renderLinear(const cv::Mat& projectorImage, const Shot& shot) const
         const Eigen::Vector3d Xk = m.RckT * (X - m.tck);
         return std::abs(Xk.x()) <= halfW && std::abs(Xk.y()) <= halfH;
     };
+    // The card's albedo at camera-frame point X on it: plain, or the
+    // printed checkerboard's ink and paper. The print is prefiltered: each
+    // square's edge ramps linearly over one camera pixel's footprint
+    // (depth / fx), as the sum of sub-rays would see it with many more of
+    // them. The ramps are products of the distances to the two nearest edges,
+    // so the 50% level is exactly on the edges and the corners stay where
+    // they are; a hard edge seen by 2 x 2 sub-rays moves them, and a
+    // calibration from them, by a few tenths of a percent.
+    const bool printed = look_.cardChecker.width > 0 && look_.cardChecker.height > 0 && look_.cardSquare > 0;
+    const double checkerLeft = -0.5 * look_.cardChecker.width * look_.cardSquare;
+    const double checkerTop = -0.5 * look_.cardChecker.height * look_.cardSquare;
+    const double pixelAngle = 1.0 / cam.K(0, 0);
+    const auto cardAlbedoAt = [&](const Moment& m, const Eigen::Vector3d& X) {
+        const auto paper = static_cast<float>(look_.cardAlbedo);
+        if (!printed) return paper;
+        const Eigen::Vector3d Xk = m.RckT * (X - m.tck);
+        const double u = (Xk.x() - checkerLeft) / look_.cardSquare, v = (Xk.y() - checkerTop) / look_.cardSquare;
+        if (u < 0 || v < 0 || u >= look_.cardChecker.width || v >= look_.cardChecker.height) return paper;
+        const double ramp = std::max(1e-9, 0.5 * X.z() * pixelAngle / look_.cardSquare);  // half a pixel, in squares
+        const auto side = [&](double w) {
+            const double i = std::floor(w), f = w - i;
+            const double s = std::min(1.0, std::min(f, 1 - f) / ramp);
+            return static_cast<long>(i) % 2 == 0 ? s : -s;
+        };
+        // +1 deep in an inked square (even column + row), -1 deep in paper.
+        const double ink = 0.5 + 0.5 * side(u) * side(v);
+        return static_cast<float>(ink * look_.cardInkAlbedo + (1 - ink) * look_.cardAlbedo);
+    };
     // Whether the card stands between the projector and wall point X.
     const auto inCardShadow = [&](const Moment& m, const Eigen::Vector3d& X) {
         const Eigen::Vector3d seg = X - Cp;
@@ -361,7 +389,7 @@ cv::Mat Rig::renderLinear(const cv::Mat& projectorImage, const Shot& shot) const
                         const double zc = nq != 0 ? m.dk / nq : -1;
                         if (zc > 0 && (!hit || zc < z) && onCard(m, zc * q)) {
                             front = true;
-                            albedo = cv::Vec3f::all(static_cast<float>(look_.cardAlbedo));
+                            albedo = cv::Vec3f::all(cardAlbedoAt(m, zc * q));
                             projectorLight(zc * q, lit);
                         }
                     }

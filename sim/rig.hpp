@@ -64,6 +64,12 @@ struct WallLook {
     // time samples see it move (motion blur).
     std::function<Pose(double)> cardMotion;
     double cardAlbedo = 0.9;
+    // A checkerboard printed on the card (camera calibration): squares of
+    // cardSquare metres, cardChecker.width x .height of them, centred on
+    // the card, the top-left one dark; (0, 0): a plain card.
+    cv::Size cardChecker{0, 0};
+    double cardSquare = 0.0;
+    double cardInkAlbedo = 0.05;
     double wallAlbedoScale = 1.0;  // scales the wall (paint and fixtures, not the card); a dark background for calibration
     uint64_t seed = 1;             // texture seed
     // The room (sim/room.hpp), all off by default.

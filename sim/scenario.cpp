@@ -179,6 +179,12 @@ Motion motionFor(const std::string& name, uint64_t seed) {
                     s.C = Eigen::Vector3d(0, 0, -3.0);
                     return s;
                 }, 3.0, 0, 0};
+    if (name == "board")
+        return {name, static_cast<int>(std::lround(defaultBoardSession().seconds() * 30)), [](double) {
+                    RigState s;
+                    s.C = Eigen::Vector3d(0, 0, -3.0);
+                    return s;
+                }, 3.0, 0, 0};
     if (name == "cylinder" || name == "heightfield")
         return {name, 180, [=](double t) {
                     RigState s;
@@ -231,7 +237,7 @@ std::vector<std::string> scenarioNames() {
     return {"still", "sweep", "distance", "tremor", "pan", "handheld", "cylinder", "heightfield", "hold"};
 }
 
-std::vector<std::string> calibrationScenarioNames() { return {"card"}; }
+std::vector<std::string> calibrationScenarioNames() { return {"card", "board"}; }
 
 Scenario makeScenario(const std::string& name, const ScenarioOptions& options) {
     if (options.frames < 0) throw std::invalid_argument("scenario frames must be >= 0");
@@ -294,6 +300,22 @@ Scenario makeScenario(const std::string& name, const ScenarioOptions& options) {
         look.pictureFrame = false;
         look.doorEdge = false;
         optics.exposureMs = 8;
+        optics.timeSamples = 4;
+    }
+    if (name == "board") {
+        // The camera calibration session (sim/card_session.hpp): a printed
+        // checkerboard held in front of the camera in a lit room (the
+        // projector dark), blurred while it is carried.
+        const BoardSession session = defaultBoardSession();
+        look.cardSize = session.paperSize();
+        look.cardChecker = session.squares();
+        look.cardSquare = session.squareMetres;
+        look.cardMotion = boardMotion(session, pair.camera, options.seed);
+        look.wallAlbedoScale = 0.5;
+        look.pictureFrame = false;
+        look.doorEdge = false;
+        optics.ambient = 0.5;
+        optics.exposureMs = 10;
         optics.timeSamples = 4;
     }
     Scenario scene{name, Rig(std::move(pair), std::move(surface), look, optics), std::move(poses), frameRate,

@@ -14,7 +14,8 @@
 //   4. some crosses are held out of 2 and 3: their back-projection error
 //      (camera ray met with the refined card, through G, against the pixel
 //      the projector drew them at) says how well the result predicts what
-//      it was not fitted to.
+//      it was not fitted to; then 2 and 3 are run again on every cross
+//      for the pair returned.
 // Pure: observations in, numbers out.
 #pragma once
 
@@ -36,6 +37,10 @@ struct ProCamSolveOptions {
     // Cross k of view v is held out when (7 k + v) % holdOutEvery == 0
     // (0: none held out).
     int holdOutEvery = 5;
+    // After the held-out crosses are measured, fit again with them: the
+    // pair, G, cards and fit figures are then the fit on every cross, the
+    // held-out figures those of the fit without them.
+    bool refitAll = true;
     int iterations = 30;  // Levenberg-Marquardt steps at most
 };
 

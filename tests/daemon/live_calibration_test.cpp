@@ -3,8 +3,9 @@
 // with the camera's keys only in calibration.yml, a
 // person (the simulator) holds the card at pose after pose, the daemon
 // guides on subscribe, solves, stores calibration.yml and tracks with it;
-// the stored pair against the rig's truth. An abort keeps the file as it
-// was; bad requests are refused; the recorded session (--record) solves
+// the stored pair against the rig's truth; the client that started it has
+// gone away by then, and the calibration went on. An abort keeps the file
+// as it was; bad requests are refused; the recorded session (--record) solves
 // offline (keystone-tool calibrate-procam) to the same pair.
 #include <gtest/gtest.h>
 #include <sys/wait.h>
@@ -133,22 +134,42 @@ TEST(DaemonLiveCalibration, CalibratesTheProjectorFromACardAndKeepsTheFileOnAbor
     EXPECT_EQ(readAll(file), before);
     EXPECT_FALSE(c.request({{"cmd", "status"}}).contains("calibrating"));
 
-    // The whole session, guided on subscribe.
+    // The whole session, guided on subscribe, started by a client that
+    // goes away once it has begun: the calibration goes on to the end and
+    // its result comes as the "stored" event.
     Client events(d.socket());
     ASSERT_EQ(events.request({{"cmd", "subscribe"}})["ok"], true);
     const std::string recording = dir.path() + "/session";
-    const json r = c.request({{"cmd", "calibrate"}, {"what", "projector"}, {"card", {0.45, 0.32}}, {"dir", recording}},
-                             240 * patience());
-    ASSERT_EQ(r["ok"], true) << r.dump() << d.log();
     std::vector<std::string> stages;
     int withMissing = 0;
-    const double end = deadline(5);
-    while (monotonicSeconds() < end && (stages.empty() || stages.back() != "stored") && events.readLine(&line, 1)) {
-        const json e = json::parse(line, nullptr, false);
-        if (e.value("event", "") != "calibration") continue;
-        stages.push_back(e.value("stage", ""));
-        if (e.contains("missing") && !e["missing"].empty()) ++withMissing;
+    json r;
+    const auto nextEvent = [&](double seconds) {
+        const double end = deadline(seconds);
+        while (events.readLine(&line, std::max(0.1, end - monotonicSeconds()))) {
+            const json e = json::parse(line, nullptr, false);
+            if (e.value("event", "") != "calibration") continue;
+            stages.push_back(e.value("stage", ""));
+            if (e.contains("missing") && !e["missing"].empty()) ++withMissing;
+            return e;
+        }
+        return json();
+    };
+    {
+        Client gone(d.socket());
+        ASSERT_TRUE(gone.sendRaw(json{{"cmd", "calibrate"}, {"what", "projector"}, {"card", {0.45, 0.32}},
+                                      {"dir", recording}}
+                                     .dump() +
+                                 "\n"));
+        const json first = nextEvent(10);
+        ASSERT_TRUE(first.is_object() && first.value("stage", "") == "started") << first.dump() << d.log();
     }
+    for (json e; (e = nextEvent(240)).is_object();) {
+        if (e.value("stage", "") == "stored" || e.value("stage", "") == "failed") {
+            r = e;
+            break;
+        }
+    }
+    ASSERT_EQ(r.value("stage", ""), "stored") << r.dump() << d.log();
     EXPECT_EQ(stages.front(), "started");
     EXPECT_NE(std::find(stages.begin(), stages.end(), "pose_taken"), stages.end());
     EXPECT_NE(std::find(stages.begin(), stages.end(), "solving"), stages.end());
@@ -187,7 +208,10 @@ TEST(DaemonLiveCalibration, CalibratesTheProjectorFromACardAndKeepsTheFileOnAbor
     EXPECT_LT(Eigen::AngleAxisd(again.R * stored.R.transpose()).angle() * 180 / M_PI, 0.02);
     EXPECT_LT((again.t - stored.t).norm(), 0.0005);
 
-    s = c.request({{"cmd", "status"}});
+    // A new connection: `c` sat silent through the session, past the idle
+    // timeout.
+    Client after(d.socket());
+    s = after.request({{"cmd", "status"}});
     EXPECT_EQ(s["calibrated"], true);
     EXPECT_FALSE(s.contains("calibrating")) << s.dump();
     EXPECT_EQ(d.terminate(10 * patience()), 0) << d.log();

@@ -22,6 +22,7 @@
 #include <string>
 #include <vector>
 
+#include "drivers/camera_keys.hpp"
 #include "drivers/files.hpp"
 #include "tools/keystone-tool/commands.hpp"
 #include "vision/camera_calibration.hpp"
@@ -31,7 +32,6 @@ namespace {
 
 constexpr const char* kUsage =
     "usage: calibrate-camera IMAGE... --inner COLSxROWS --square METRES --out FILE.yml [--json]";
-const char* const kCameraKeys[] = {"camera_width", "camera_height", "camera_matrix", "camera_distortion"};
 
 cv::Size parseInner(const std::string& text) {
     int w = 0, h = 0;
@@ -49,72 +49,6 @@ double parseSquare(const std::string& text) {
         throw std::invalid_argument("--square must be the side of one square in metres (0 < METRES <= 10), got '" +
                                     text + "'");
     return v;
-}
-
-bool isCameraKey(const std::string& key) {
-    for (const char* k : kCameraKeys)
-        if (key == k) return true;
-    return false;
-}
-
-// FileStorage has no node-to-node copy: matrices are read and written as
-// cv::Mat, scalars and strings as themselves, maps and sequences member by
-// member.
-void copyNode(cv::FileStorage& out, const std::string& name, const cv::FileNode& node) {
-    // FileStorage::write, not operator<<: inside a sequence the name is
-    // empty, and operator<< would write it as a value of its own.
-    if (node.isInt()) {
-        out.write(name, static_cast<int>(node));
-    } else if (node.isReal()) {
-        out.write(name, static_cast<double>(node));
-    } else if (node.isString()) {
-        out.write(name, static_cast<std::string>(node));
-    } else if (node.isMap() && !node["rows"].empty() && !node["cols"].empty() && !node["dt"].empty() &&
-               !node["data"].empty()) {
-        cv::Mat m;
-        node >> m;
-        out.write(name, m);
-    } else if (node.isMap() || node.isSeq()) {
-        out.startWriteStruct(name, node.isMap() ? cv::FileNode::MAP : cv::FileNode::SEQ);
-        for (auto it = node.begin(); it != node.end(); ++it) {
-            const cv::FileNode child = *it;
-            copyNode(out, node.isMap() ? child.name() : std::string(), child);
-        }
-        out.endWriteStruct();
-    }
-}
-
-// The new calibration file: the camera keys, then every other key of the
-// existing file's text (empty when there is none) in its order.
-std::string mergeCalibration(const std::string& existing, const std::string& path, const vision::CameraModel& camera) {
-    cv::FileStorage out(".yml", cv::FileStorage::WRITE | cv::FileStorage::MEMORY);
-    out << "camera_width" << camera.width << "camera_height" << camera.height;
-    cv::Mat K(3, 3, CV_64F);
-    for (int r = 0; r < 3; ++r)
-        for (int c = 0; c < 3; ++c) K.at<double>(r, c) = camera.K(r, c);
-    const auto& d = camera.distortion;
-    out << "camera_matrix" << K << "camera_distortion" << cv::Mat(cv::Matx<double, 1, 5>(d.k1, d.k2, d.p1, d.p2, d.k3));
-    const auto first = existing.find_first_not_of(" \t\r\n");
-    if (first != std::string::npos) {
-        // FileStorage recognises YAML in memory only by its "%YAML"
-        // directive, which hand-written files often lack.
-        const std::string yaml = existing.compare(first, 5, "%YAML") == 0 ? existing : "%YAML:1.0\n" + existing;
-        cv::FileStorage in;
-        try {
-            in.open(yaml, cv::FileStorage::READ | cv::FileStorage::MEMORY | cv::FileStorage::FORMAT_YAML);
-        } catch (const cv::Exception& e) {
-            throw std::runtime_error(path + ": not a FileStorage YAML file (" + e.err + "); left unchanged");
-        }
-        if (!in.isOpened()) throw std::runtime_error(path + ": not a FileStorage YAML file; left unchanged");
-        const cv::FileNode root = in.root();
-        if (!root.isMap() && !root.isNone())
-            throw std::runtime_error(path + ": the top level is not a map of keys; left unchanged");
-        for (auto it = root.begin(); it != root.end(); ++it) {
-            const cv::FileNode node = *it;
-            if (!isCameraKey(node.name())) copyNode(out, node.name(), node);
-        }
-    }
-    return out.releaseAndGetString();
 }
 
 void appendNumbers(std::string& out, const double* v, int n) {
@@ -173,7 +107,7 @@ int runCalibrateCamera(int argc, char** argv) {
     // the work and is never overwritten.
     std::string existing;
     if (std::filesystem::exists(outPath)) existing = drivers::readFile(outPath);
-    mergeCalibration(existing, outPath, vision::CameraModel{});
+    drivers::mergeCameraKeys(existing, outPath, vision::CameraModel{});
 
     std::vector<vision::CalibrationView> views;
     std::vector<std::string> rejected;
@@ -202,7 +136,7 @@ int runCalibrateCamera(int argc, char** argv) {
     rejected.insert(rejected.end(), result.rejected.begin(), result.rejected.end());
     const int used = static_cast<int>(views.size() - result.rejected.size());
 
-    drivers::writeFileAtomic(outPath, mergeCalibration(existing, outPath, result.camera));
+    drivers::writeFileAtomic(outPath, drivers::mergeCameraKeys(existing, outPath, result.camera));
 
     const auto& K = result.camera.K;
     const double k[9] = {K(0, 0), K(0, 1), K(0, 2), K(1, 0), K(1, 1), K(1, 2), K(2, 0), K(2, 1), K(2, 2)};

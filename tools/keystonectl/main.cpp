@@ -53,6 +53,11 @@ void usage(FILE* out) {
                  "                                project crosses onto a card of W x H metres held at several\n"
                  "                                poses; prints the guidance; solves and stores calibration.yml\n"
                  "                                (--record keeps the session for keystone-tool calibrate-procam)\n"
+                 "  calibrate camera --inner COLSxROWS --square METRES [--record DIR]\n"
+                 "                                the camera's intrinsics from a printed checkerboard shown to\n"
+                 "                                it at several poses; prints the guidance; stores the camera\n"
+                 "                                keys of calibration.yml (--record keeps the views for\n"
+                 "                                keystone-tool calibrate-camera)\n"
                  "  calibrate abort               stop a live calibration, keeping the calibration in use\n"
                  "files and directories are opened with your rights and passed to the daemon;\n"
                  "a refused connection (daemon busy or restarting) is retried for --retry SECONDS (2)\n"
@@ -252,6 +257,12 @@ void printHuman(const std::string& cmd, const json& r) {
                     "%.3f px max; fit %.3f camera px RMS; stored in %s\n",
                     r.value("poses", 0), r.value("points", 0), r.value("held_out_mean_px", 0.0),
                     r.value("held_out_max_px", 0.0), r.value("fit_rms_camera_px", 0.0), r.value("file", "?").c_str());
+    } else if (cmd == "calibrate" && r.contains("rms_px")) {
+        const auto k = r.value("camera_matrix", json::array());
+        const auto num = [&](size_t i) { return i < k.size() && k[i].is_number() ? k[i].get<double>() : 0.0; };
+        std::printf("camera calibrated from %d views: RMS %.3f px; fx %.2f fy %.2f cx %.2f cy %.2f; stored in %s\n",
+                    r.value("poses", 0), r.value("rms_px", 0.0), num(0), num(4), num(2), num(5),
+                    r.value("file", "?").c_str());
     } else if (cmd == "calibrate") {
         const nlohmann::json each = r.contains("projectors") ? r["projectors"] : nlohmann::json::array({r});
         for (const auto& p : each)
@@ -288,7 +299,7 @@ int main(int argc, char** argv) {
     bool timeoutGiven = false;
     double retry = 2;
     long count = -1;
-    std::string image, inner, viewerCamera, card, recordDir;
+    std::string image, inner, viewerCamera, card, recordDir, square;
     std::vector<std::string> args;
     for (int i = 1; i < argc; ++i) {
         const std::string a = argv[i];
@@ -312,6 +323,7 @@ int main(int argc, char** argv) {
         else if (a == "--camera") viewerCamera = value();
         else if (a == "--card") card = value();
         else if (a == "--record") recordDir = value();
+        else if (a == "--square") square = value();
         else if (a == "--version") {
             std::printf("keystonectl %s\n", KEYSTONE_VERSION);
             return kOk;
@@ -331,9 +343,11 @@ int main(int argc, char** argv) {
         return kUsage;
     }
     const std::string& cmd = args[0];
-    if ((!image.empty() || !inner.empty() || !viewerCamera.empty() || !card.empty() || !recordDir.empty()) &&
+    if ((!image.empty() || !inner.empty() || !viewerCamera.empty() || !card.empty() || !recordDir.empty() ||
+         !square.empty()) &&
         cmd != "calibrate") {
-        std::fprintf(stderr, "keystonectl: --camera, --image, --inner, --card and --record belong to calibrate\n");
+        std::fprintf(stderr,
+                     "keystonectl: --camera, --image, --inner, --square, --card and --record belong to calibrate\n");
         return kUsage;
     }
     bool liveCalibration = false;
@@ -368,9 +382,40 @@ int main(int argc, char** argv) {
             return kUsage;
         }
         request["mode"] = args[1];
+    } else if (cmd == "calibrate" && args.size() == 2 && args[1] == "camera") {
+        request["what"] = args[1];
+        if (!image.empty() || !viewerCamera.empty() || !card.empty()) {
+            std::fprintf(stderr, "keystonectl: calibrate camera takes --inner COLSxROWS --square METRES "
+                                 "[--record DIR] only\n");
+            return kUsage;
+        }
+        int cols = 0, rows = 0;
+        char x = 0, extra = 0;
+        if (std::sscanf(inner.c_str(), "%d%c%d%c", &cols, &x, &rows, &extra) != 3 || x != 'x' || cols < 3 ||
+            rows < 3) {
+            std::fprintf(stderr, "keystonectl: calibrate camera needs --inner COLSxROWS, the board's inner "
+                                 "corners, e.g. 9x6\n");
+            return kUsage;
+        }
+        double side = 0;
+        if (std::sscanf(square.c_str(), "%lf%c", &side, &extra) != 1 || !(side > 0)) {
+            std::fprintf(stderr, "keystonectl: calibrate camera needs --square METRES, the side of one printed "
+                                 "square, e.g. 0.025\n");
+            return kUsage;
+        }
+        request["inner"] = {cols, rows};
+        request["square"] = side;
+        if (!recordDir.empty()) {
+            passFd = openForDaemon(recordDir, true);
+            request["dir"] = absoluteName(recordDir);
+            request["fd"] = true;
+        }
+        // A person shows the board at pose after pose.
+        liveCalibration = true;
+        if (!timeoutGiven) timeout = 0;
     } else if (cmd == "calibrate" && args.size() == 2 && (args[1] == "projector" || args[1] == "abort")) {
         request["what"] = args[1];
-        if (!image.empty() || !inner.empty() || !viewerCamera.empty() ||
+        if (!image.empty() || !inner.empty() || !viewerCamera.empty() || !square.empty() ||
             (args[1] == "abort" && (!card.empty() || !recordDir.empty()))) {
             std::fprintf(stderr, "keystonectl: calibrate %s takes %s\n", args[1].c_str(),
                          args[1] == "abort" ? "no options" : "--card WxH [--record DIR] only");
@@ -396,11 +441,12 @@ int main(int argc, char** argv) {
     } else if (cmd == "calibrate") {
         arity(2);
         if (args[1] != "surface") {
-            std::fprintf(stderr, "keystonectl: calibrate takes surface, projector or abort\n");
+            std::fprintf(stderr, "keystonectl: calibrate takes surface, projector, camera or abort\n");
             return kUsage;
         }
-        if (!card.empty() || !recordDir.empty()) {
-            std::fprintf(stderr, "keystonectl: --card and --record belong to calibrate projector\n");
+        if (!card.empty() || !recordDir.empty() || !square.empty()) {
+            std::fprintf(stderr, "keystonectl: --card, --square and --record belong to calibrate projector or "
+                                 "camera\n");
             return kUsage;
         }
         request["what"] = args[1];
