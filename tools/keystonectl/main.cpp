@@ -60,6 +60,11 @@ void usage(FILE* out) {
                  "                                project crosses onto a card of W x H metres held at several\n"
                  "                                poses; prints the guidance; solves and stores calibration.yml\n"
                  "                                (--record keeps the session for keystone-tool calibrate-procam)\n"
+                 "  calibrate camera --inner COLSxROWS --square METRES [--record DIR]\n"
+                 "                                the camera's intrinsics from a printed checkerboard shown to\n"
+                 "                                it at several poses; prints the guidance; stores the camera\n"
+                 "                                keys of calibration.yml (--record keeps the views for\n"
+                 "                                keystone-tool calibrate-camera)\n"
                  "  calibrate abort               stop a live calibration, keeping the calibration in use\n"
                  "  calibrate refine              re-estimate R and t of calibration.yml from the tracked wall\n"
                  "                                poses (status says when the calibration is suspect)\n"
@@ -296,6 +301,12 @@ void printHuman(const std::string& cmd, const json& r) {
                     std::hypot(r["turn_deg"][0].get<double>(), r["turn_deg"][1].get<double>(), r["turn_deg"][2].get<double>()),
                     std::hypot(r["shift_mm"][0].get<double>(), r["shift_mm"][1].get<double>(), r["shift_mm"][2].get<double>()),
                     r.value("file", "?").c_str());
+    } else if (cmd == "calibrate" && r.contains("rms_px")) {
+        const auto k = r.value("camera_matrix", json::array());
+        const auto num = [&](size_t i) { return i < k.size() && k[i].is_number() ? k[i].get<double>() : 0.0; };
+        std::printf("camera calibrated from %d views: RMS %.3f px; fx %.2f fy %.2f cx %.2f cy %.2f; stored in %s\n",
+                    r.value("poses", 0), r.value("rms_px", 0.0), num(0), num(4), num(2), num(5),
+                    r.value("file", "?").c_str());
     } else if (cmd == "calibrate") {
         const nlohmann::json each = r.contains("projectors") ? r["projectors"] : nlohmann::json::array({r});
         for (const auto& p : each)
@@ -335,7 +346,7 @@ int main(int argc, char** argv) {
     bool timeoutGiven = false;
     double retry = 2;
     long count = -1;
-    std::string image, inner, viewerCamera, card, recordDir, viewerDistance;
+    std::string image, inner, viewerCamera, card, recordDir, viewerDistance, square;
     bool triangulate = false;
     std::vector<std::string> args;
     for (int i = 1; i < argc; ++i) {
@@ -362,6 +373,7 @@ int main(int argc, char** argv) {
         else if (a == "--viewer-distance") viewerDistance = value();
         else if (a == "--card") card = value();
         else if (a == "--record") recordDir = value();
+        else if (a == "--square") square = value();
         else if (a == "--version") {
             std::printf("keystonectl %s\n", KEYSTONE_VERSION);
             return kOk;
@@ -382,9 +394,9 @@ int main(int argc, char** argv) {
     }
     const std::string& cmd = args[0];
     if ((!image.empty() || !inner.empty() || !viewerCamera.empty() || !card.empty() || !recordDir.empty() ||
-         triangulate || !viewerDistance.empty()) &&
+         triangulate || !viewerDistance.empty() || !square.empty()) &&
         cmd != "calibrate") {
-        std::fprintf(stderr, "keystonectl: --camera, --image, --inner, --card, --record, --triangulate and "
+        std::fprintf(stderr, "keystonectl: --camera, --image, --inner, --square, --card, --record, --triangulate and "
                              "--viewer-distance belong to calibrate\n");
         return kUsage;
     }
@@ -426,14 +438,47 @@ int main(int argc, char** argv) {
         }
         request["mode"] = args[1];
     } else if (cmd == "calibrate" && args.size() == 2 && args[1] == "refine") {
-        if (!image.empty() || !inner.empty() || !viewerCamera.empty() || !card.empty() || !recordDir.empty()) {
+        if (!image.empty() || !inner.empty() || !viewerCamera.empty() || !card.empty() || !recordDir.empty() ||
+            !square.empty() || triangulate || !viewerDistance.empty()) {
             std::fprintf(stderr, "keystonectl: calibrate refine takes no options\n");
             return kUsage;
         }
         request["what"] = args[1];
+    } else if (cmd == "calibrate" && args.size() == 2 && args[1] == "camera") {
+        request["what"] = args[1];
+        if (!image.empty() || !viewerCamera.empty() || !card.empty() || triangulate || !viewerDistance.empty()) {
+            std::fprintf(stderr, "keystonectl: calibrate camera takes --inner COLSxROWS --square METRES "
+                                 "[--record DIR] only\n");
+            return kUsage;
+        }
+        int cols = 0, rows = 0;
+        char x = 0, extra = 0;
+        if (std::sscanf(inner.c_str(), "%d%c%d%c", &cols, &x, &rows, &extra) != 3 || x != 'x' || cols < 3 ||
+            rows < 3) {
+            std::fprintf(stderr, "keystonectl: calibrate camera needs --inner COLSxROWS, the board's inner "
+                                 "corners, e.g. 9x6\n");
+            return kUsage;
+        }
+        double side = 0;
+        if (std::sscanf(square.c_str(), "%lf%c", &side, &extra) != 1 || !(side > 0)) {
+            std::fprintf(stderr, "keystonectl: calibrate camera needs --square METRES, the side of one printed "
+                                 "square, e.g. 0.025\n");
+            return kUsage;
+        }
+        request["inner"] = {cols, rows};
+        request["square"] = side;
+        if (!recordDir.empty()) {
+            passFd = openForDaemon(recordDir, true);
+            request["dir"] = absoluteName(recordDir);
+            request["fd"] = true;
+        }
+        // A person shows the board at pose after pose.
+        liveCalibration = true;
+        if (!timeoutGiven) timeout = 0;
     } else if (cmd == "calibrate" && args.size() == 2 && (args[1] == "projector" || args[1] == "abort")) {
         request["what"] = args[1];
         if (!image.empty() || !inner.empty() || !viewerCamera.empty() || triangulate || !viewerDistance.empty() ||
+            !square.empty() ||
             (args[1] == "abort" && (!card.empty() || !recordDir.empty()))) {
             std::fprintf(stderr, "keystonectl: calibrate %s takes %s\n", args[1].c_str(),
                          args[1] == "abort" ? "no options" : "--card WxH [--record DIR] only");
@@ -459,11 +504,12 @@ int main(int argc, char** argv) {
     } else if (cmd == "calibrate") {
         arity(2);
         if (args[1] != "surface") {
-            std::fprintf(stderr, "keystonectl: calibrate takes surface, projector or abort\n");
+            std::fprintf(stderr, "keystonectl: calibrate takes surface, projector, camera, refine or abort\n");
             return kUsage;
         }
-        if (!card.empty() || !recordDir.empty()) {
-            std::fprintf(stderr, "keystonectl: --card and --record belong to calibrate projector\n");
+        if (!card.empty() || !recordDir.empty() || !square.empty()) {
+            std::fprintf(stderr, "keystonectl: --card, --square and --record belong to calibrate projector or "
+                                 "camera\n");
             return kUsage;
         }
         request["what"] = args[1];
