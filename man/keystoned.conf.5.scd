@@ -120,8 +120,8 @@ The simulated rig, with *source* = "sim".
 	The random seed (a non-negative integer).
 
 *effects* = "_name[=value],..._"
-	The simulator's effects and geometry knobs, as *keystone-tool sim
-	--effects* takes them (*keystone-tool sim --help* lists them), e.g.
+	The simulator's effects and geometry knobs, as
+	*keystone-tool sim --effects* takes them (*keystone-tool sim --help* lists them), e.g.
 	"knock_yaw=0.3": the camera turned 0.3 degrees on its mount since
 	the board was calibrated (the rig renders with the turned camera; the
 	calibration it gives the daemon is the board's).
