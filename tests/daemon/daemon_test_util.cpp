@@ -10,6 +10,7 @@
 
 #include <cerrno>
 #include <cstdlib>
+#include <cstdio>
 #include <cstring>
 #include <ctime>
 #include <filesystem>
@@ -24,6 +25,17 @@ std::string readAll(const std::string& path) {
     std::stringstream s;
     s << in.rdbuf();
     return s.str();
+}
+
+int runKeystonectl(const std::string& socket, const std::string& args, std::string* out) {
+    const std::string command = KEYSTONE_BINARY_DIR "/bin/keystonectl --socket '" + socket + "' " + args + " 2>&1";
+    FILE* p = ::popen(command.c_str(), "r");
+    if (!p) return -1;
+    char buf[512];
+    size_t n;
+    while ((n = std::fread(buf, 1, sizeof buf, p)) > 0) out->append(buf, n);
+    const int status = ::pclose(p);
+    return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
 }
 
 double monotonicSeconds() {

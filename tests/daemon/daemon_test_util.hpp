@@ -74,6 +74,12 @@ private:
 // A file's whole content; empty when it cannot be read.
 std::string readAll(const std::string& path);
 
+// Runs the built keystonectl on `socket` with `args` (a shell word list,
+// options included: a caller that wants its own answer timeout passes
+// --timeout), appends its stdout and stderr to `*out` and returns its exit
+// status (-1 when it could not be run or did not exit).
+int runKeystonectl(const std::string& socket, const std::string& args, std::string* out);
+
 double monotonicSeconds();
 // How much longer than a native Release build the daemon may take: 4 under
 // the ARM builds' instruction-set emulator (KEYSTONE_EMULATED), times 4 in

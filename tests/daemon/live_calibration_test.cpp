@@ -45,14 +45,7 @@ std::string writeConfig(const std::string& dir) {
 }
 
 int runCtl(const std::string& socket, const std::string& args, std::string* out) {
-    const std::string command = KEYSTONE_BINARY_DIR "/bin/keystonectl --socket '" + socket + "' " + args + " 2>&1";
-    FILE* p = ::popen(command.c_str(), "r");
-    if (!p) return -1;
-    char buf[512];
-    size_t n;
-    while ((n = std::fread(buf, 1, sizeof buf, p)) > 0) out->append(buf, n);
-    const int status = ::pclose(p);
-    return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+    return testing::runKeystonectl(socket, args, out);
 }
 
 // Mean back-projection error of random projector pixels at 0.8 .. 3 m

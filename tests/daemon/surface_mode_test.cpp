@@ -59,15 +59,7 @@ cv::Mat makeContent() {
 
 // keystonectl's exit status and output.
 int runCtl(const std::string& socket, const std::string& args, std::string* out) {
-    const std::string command = KEYSTONE_BINARY_DIR "/bin/keystonectl --socket '" + socket + "' --timeout " +
-                                std::to_string(10 * patience()) + " " + args + " 2>&1";
-    FILE* p = ::popen(command.c_str(), "r");
-    if (!p) return -1;
-    char buf[512];
-    size_t n;
-    while ((n = std::fread(buf, 1, sizeof buf, p)) > 0) out->append(buf, n);
-    const int status = ::pclose(p);
-    return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+    return testing::runKeystonectl(socket, "--timeout " + std::to_string(10 * patience()) + " " + args, out);
 }
 
 uint64_t framesProcessed(Client& c) { return c.request({{"cmd", "status"}}).value("frames_processed", 0ull); }

@@ -55,15 +55,7 @@ bool has(const std::string& text, const std::string& part) { return text.find(pa
 
 // keystonectl's exit status and output.
 int keystonectl(const std::string& socket, const std::string& args, std::string* out) {
-    const std::string command = KEYSTONE_BINARY_DIR "/bin/keystonectl --socket '" + socket + "' --timeout " +
-                                std::to_string(60 * patience()) + " " + args + " 2>&1";
-    FILE* p = ::popen(command.c_str(), "r");
-    if (!p) return -1;
-    char buf[512];
-    size_t n;
-    while ((n = std::fread(buf, 1, sizeof buf, p)) > 0) out->append(buf, n);
-    const int status = ::pclose(p);
-    return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+    return testing::runKeystonectl(socket, "--timeout " + std::to_string(60 * patience()) + " " + args, out);
 }
 
 Eigen::Matrix3d matrix(const cv::FileStorage& fs, const char* key) {
