@@ -147,6 +147,14 @@ private:
     bool liveOutput(ProjectorFrame& out);
     void liveStatus(nlohmann::json& j) const;
     void solveLive();
+    // How a live calibration's solve ends (daemon/live_calibration.cpp):
+    // failed (the `failed` event, the log line and the error reply, the
+    // calibration in use kept), stored (the log line, the `stored` event
+    // with the figures, the state and the reply), or not started because
+    // the worker is full.
+    void liveFailed(uint64_t client, const std::string& what, nlohmann::json failedEvent, const std::string& error);
+    void liveStored(uint64_t client, nlohmann::json storedEvent, nlohmann::json figures, const std::string& logText);
+    void liveWorkerFull(uint64_t client, const std::string& what);
     // The calibration check and `calibrate refine`
     // (daemon/calibration_refine.cpp).
     void driftStatus(nlohmann::json& j) const;

@@ -236,12 +236,7 @@ void Daemon::solveLive() {
             const std::string what = live_ ? live_->what : std::string("projector");
             live_.reset();
             if (!error.empty()) {
-                nlohmann::json e = event(what, "failed");
-                e["reason"] = error;
-                server_->broadcast(e);
-                logLine("calibrate " + what + ": " + error + "; the calibration in use is kept");
-                server_->reply(client, errorReply(errc::kFailed,
-                                                  "calibrate " + what + ": " + error + "; the calibration in use is kept"));
+                liveFailed(client, what, event(what, "failed"), error);
                 return;
             }
             pair_ = solution->pair;
@@ -259,20 +254,35 @@ void Daemon::solveLive() {
                           "calibrate projector: %d poses, %d crosses; held-out back-projection %.3f px mean, %.3f px "
                           "max; stored in ",
                           solution->views, solution->points, solution->heldOutMeanPx, solution->heldOutMaxPx);
-            logLine(line + path);
-            nlohmann::json e = event(what, "stored");
-            e.update(figures);
-            server_->broadcast(e);
-            setState(paused_ ? State::Paused : surfaceActive() ? State::Surface : State::Searching);
-            publishStatus();
-            server_->reply(client, okReply(std::move(figures)));
+            liveStored(client, event(what, "stored"), std::move(figures), line + path);
         };
     };
-    if (!worker_->post(std::move(job), /*reserved=*/true)) {
-        live_.reset();
-        server_->reply(client, errorReply(errc::kBusy, "calibrate projector: the daemon's worker is full; the "
-                                                       "calibration in use is kept"));
-    }
+    if (!worker_->post(std::move(job), /*reserved=*/true)) liveWorkerFull(client, "projector");
+}
+
+void Daemon::liveFailed(uint64_t client, const std::string& what, nlohmann::json failedEvent,
+                        const std::string& error) {
+    failedEvent["reason"] = error;
+    server_->broadcast(failedEvent);
+    const std::string message = "calibrate " + what + ": " + error + "; the calibration in use is kept";
+    logLine(message);
+    server_->reply(client, errorReply(errc::kFailed, message));
+}
+
+void Daemon::liveStored(uint64_t client, nlohmann::json storedEvent, nlohmann::json figures,
+                        const std::string& logText) {
+    logLine(logText);
+    storedEvent.update(figures);
+    server_->broadcast(storedEvent);
+    setState(paused_ ? State::Paused : surfaceActive() ? State::Surface : State::Searching);
+    publishStatus();
+    server_->reply(client, okReply(std::move(figures)));
+}
+
+void Daemon::liveWorkerFull(uint64_t client, const std::string& what) {
+    live_.reset();
+    server_->reply(client, errorReply(errc::kBusy, "calibrate " + what +
+                                                       ": the daemon's worker is full; the calibration in use is kept"));
 }
 
 }  // namespace keystone::daemon

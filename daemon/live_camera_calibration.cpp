@@ -132,12 +132,7 @@ void Daemon::solveLiveCamera() {
         return [this, result, error, path, client, recordLabel] {
             live_.reset();
             if (!error.empty()) {
-                nlohmann::json e = event("failed");
-                e["reason"] = error;
-                server_->broadcast(e);
-                logLine("calibrate camera: " + error + "; the calibration in use is kept");
-                server_->reply(client, errorReply(errc::kFailed,
-                                                  "calibrate camera: " + error + "; the calibration in use is kept"));
+                liveFailed(client, "camera", event("failed"), error);
                 return;
             }
             const vision::CameraModel& camera = result->camera;
@@ -174,20 +169,10 @@ void Daemon::solveLiveCamera() {
                           "stored in ",
                           figures["poses"].get<int>(), result->rmsPx, camera.K(0, 0), camera.K(1, 1), camera.K(0, 2),
                           camera.K(1, 2));
-            logLine(line + path);
-            nlohmann::json e = event("stored");
-            e.update(figures);
-            server_->broadcast(e);
-            setState(paused_ ? State::Paused : surfaceActive() ? State::Surface : State::Searching);
-            publishStatus();
-            server_->reply(client, okReply(std::move(figures)));
+            liveStored(client, event("stored"), std::move(figures), line + path);
         };
     };
-    if (!worker_->post(std::move(job), /*reserved=*/true)) {
-        live_.reset();
-        server_->reply(client, errorReply(errc::kBusy, "calibrate camera: the daemon's worker is full; the "
-                                                       "calibration in use is kept"));
-    }
+    if (!worker_->post(std::move(job), /*reserved=*/true)) liveWorkerFull(client, "camera");
 }
 
 }  // namespace keystone::daemon
