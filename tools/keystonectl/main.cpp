@@ -403,6 +403,13 @@ int main(int argc, char** argv) {
     bool liveCalibration = false;
     json request = {{"cmd", cmd}};
     int passFd = -1;
+    // A file or directory the request names: opened here with the caller's
+    // rights, passed as a descriptor, named in `key` for the daemon's log.
+    auto passPath = [&](const char* key, const std::string& path, bool directory) {
+        passFd = openForDaemon(path, directory);
+        request[key] = absoluteName(path);
+        request["fd"] = true;
+    };
     auto arity = [&](size_t n) {
         if (args.size() != n) {
             std::fprintf(stderr, "keystonectl: '%s' takes %zu argument(s)\n", cmd.c_str(), n - 1);
@@ -426,9 +433,7 @@ int main(int argc, char** argv) {
             request[args[1]] = absoluteName(args[2]);
             request["fd"] = true;
         } else {
-            passFd = openForDaemon(args[2], false);
-            request[args[1]] = absoluteName(args[2]);
-            request["fd"] = true;
+            passPath(args[1].c_str(), args[2], false);
         }
     } else if (cmd == "mode") {
         arity(2);
@@ -467,11 +472,7 @@ int main(int argc, char** argv) {
         }
         request["inner"] = {cols, rows};
         request["square"] = side;
-        if (!recordDir.empty()) {
-            passFd = openForDaemon(recordDir, true);
-            request["dir"] = absoluteName(recordDir);
-            request["fd"] = true;
-        }
+        if (!recordDir.empty()) passPath("dir", recordDir, true);
         // A person shows the board at pose after pose.
         liveCalibration = true;
         if (!timeoutGiven) timeout = 0;
@@ -492,11 +493,7 @@ int main(int argc, char** argv) {
                 return kUsage;
             }
             request["card"] = {w, h};
-            if (!recordDir.empty()) {
-                passFd = openForDaemon(recordDir, true);
-                request["dir"] = absoluteName(recordDir);
-                request["fd"] = true;
-            }
+            if (!recordDir.empty()) passPath("dir", recordDir, true);
             // A person holds the card at pose after pose: minutes, not seconds.
             liveCalibration = true;
             if (!timeoutGiven) timeout = 0;
@@ -548,23 +545,15 @@ int main(int argc, char** argv) {
             request["viewer_distance"] = m;
         }
         if (!viewerCamera.empty()) request["camera"] = viewerCamera;
-        if (!image.empty()) {
-            passFd = openForDaemon(image, false);
-            request["image"] = absoluteName(image);
-            request["fd"] = true;
-        }
+        if (!image.empty()) passPath("image", image, false);
     } else if (cmd == "snapshot") {
         arity(2);
-        passFd = openForDaemon(args[1], true);
-        request["dir"] = absoluteName(args[1]);
-        request["fd"] = true;
+        passPath("dir", args[1], true);
     } else if (cmd == "record") {
         if (args.size() >= 2 && args[1] == "start") {
             arity(3);
-            passFd = openForDaemon(args[2], true);
             request["action"] = "start";
-            request["dir"] = absoluteName(args[2]);
-            request["fd"] = true;
+            passPath("dir", args[2], true);
         } else if (args.size() == 2 && args[1] == "stop") {
             request["action"] = "stop";
         } else {
