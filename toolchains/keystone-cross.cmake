@@ -49,13 +49,14 @@ set(CMAKE_FIND_ROOT_PATH_MODE_LIBRARY ONLY)
 set(CMAKE_FIND_ROOT_PATH_MODE_INCLUDE ONLY)
 set(CMAKE_FIND_ROOT_PATH_MODE_PACKAGE ONLY)
 
-set(keystone_target_flags "")
-if(KEYSTONE_PROCESSOR STREQUAL "arm")
-  # GCC notes on 32-bit ARM that the passing of some std:: types changed in
-  # GCC 7.1 (-Wpsabi). Everything here, libraries of the sysroot included, is
-  # built by GCC 12, so the note is noise that would bury real warnings.
-  set(keystone_target_flags "-Wno-psabi")
-endif()
+# -Wno-psabi: on both ARM targets GCC notes, at every function that takes or
+# returns one, that a std::pair<float, float> argument is passed differently
+# since GCC 10.1 (C++17 and later now pass it as C++14 did), and on 32-bit ARM
+# also that some std:: types are passed differently since GCC 7.1. Such notes
+# matter only when object code of an older GCC is linked in; here everything,
+# the sysroot's libraries included, is built by Debian 12's GCC 12, so they
+# are noise that would bury real warnings.
+set(keystone_target_flags "-Wno-psabi")
 if(KEYSTONE_TUNE)
   string(APPEND keystone_target_flags " -mcpu=${KEYSTONE_TUNE}")
   if(KEYSTONE_PROCESSOR STREQUAL "arm")
