@@ -8,10 +8,14 @@
 
 #include <cmath>
 #include <cstdio>
+#include <random>
 
+#include "sim/scenario.hpp"
 #include "tests/surface/fit_rig.hpp"
+#include "vision/surface/checkerboard.hpp"
 #include "vision/surface/display_area.hpp"
 #include "vision/surface/surface_fit.hpp"
+#include "vision/surface/virtual_viewer.hpp"
 
 namespace keystone::vision::surface {
 namespace {
@@ -115,6 +119,84 @@ TEST(GridExtension, CurtainExtendsOnlyWhereTheFitHolds) {
     }
     EXPECT_LT(on.rmsPx, 0.5);
     EXPECT_LT(on.interiorMaxPx, 1.0);
+}
+
+// The triangulated mode's corners: the simulated board's own pair (a
+// 640x480 camera, the projector 6 cm beside it, sim scenario "screen": 2.2 m
+// before a concave cylinder, as `calibrate surface --triangulate` sees it in
+// the daemon) triangulates a 16x9 board and a virtual viewer 2.5 m out sees
+// it. The narrow baseline turns the detector's noise into depth noise, which
+// the viewer sees across its parallax with the projector: its corners are
+// three to five times noisier than the board camera's. A refit without the
+// ring whose rational weights were free followed that noise and missed the
+// ring by 14 px RMS at 0.05 px of noise (60 at 0.1; its denominator near
+// zero one square beyond its grid) where the full fit held within 1 px; with
+// the full fit's denominator the ring test judges the extrapolation of the
+// shape, and where it extends, the map beyond the grid keeps the gates from
+// the viewer's position.
+TEST(GridExtension, TriangulatedCornersAreJudgedByTheShapeNotTheirNoise) {
+    sim::ScenarioOptions o;
+    o.frames = 1;
+    const sim::Scenario scene = sim::makeScenario("screen", o);
+    const ProCamPair& pair = scene.rig.pair();
+    const sim::Pose& wall = scene.wallPoses.front();
+    const cv::Size projector(pair.projector.width, pair.projector.height), inner(16, 9);
+    const CheckerboardPattern pattern = makeCheckerboardPattern(projector, inner);
+    const auto hit = [&](const Eigen::Vector2d& xp) {
+        const Eigen::Vector3d d =
+            (pair.R.transpose() * (pair.projector.K.inverse() * Eigen::Vector3d(xp.x(), xp.y(), 1))).normalized();
+        return wall.toCamera(*scene.rig.surface().intersect(wall.toWall(pair.projectorCentre()), wall.R.transpose() * d));
+    };
+    const cv::Point2d first = pattern.corners.front(), last = pattern.corners.back();
+    for (const double noise : {0.02, 0.05}) {
+        std::mt19937 rng(3);
+        std::normal_distribution<double> gauss(0, noise);
+        std::vector<cv::Point2d> board;
+        for (const auto& p : pattern.corners) {
+            const Eigen::Vector2d c = *scene.rig.projectorToCamera(Eigen::Vector2d(p.x, p.y), wall);
+            board.emplace_back(c.x() + gauss(rng), c.y() + gauss(rng));
+        }
+        const Triangulation t = triangulateCorners(pair, board, pattern.corners);
+        ASSERT_TRUE(t.error.empty()) << t.error;
+        const VirtualViewer viewer = viewerOnAxis(t.points, 2.5, {1024, 768});
+        SurfaceFitOptions options;
+        options.extendBeyondGrid = true;
+        const SurfaceFit fit = fitSurface({{projector, pattern.corners, viewedCorners(viewer, t.points)}}, inner,
+                                          kContent, {1024, 768}, options);
+        ASSERT_TRUE(fit.ok) << fit.reason;
+        const GridExtension& e = fit.extensions.at(0);
+        const Similarity S = Similarity::fill(fit.targetRect, kContent);
+        const cv::Rect2d& rect = fit.targetRect;
+        const cv::Rect2d interior(rect.x + 0.02 * rect.width, rect.y + 0.02 * rect.height, 0.96 * rect.width,
+                                  0.96 * rect.height);
+        double sum = 0, worst = 0;
+        int beyond = 0;
+        for (int y = 0; y < projector.height; y += 3)
+            for (int x = 0; x < projector.width; x += 3) {
+                const float qx = fit.maps[0].mapX.at<float>(y, x), qy = fit.maps[0].mapY.at<float>(y, x);
+                if (qx < 0 || qy < 0 || (x >= first.x && x <= last.x && y >= first.y && y <= last.y)) continue;
+                const Eigen::Vector2d belongs = S.toCamera(Eigen::Vector2d(qx, qy));
+                const double err = (viewer.project(hit(Eigen::Vector2d(x, y))) - belongs).norm();
+                sum += err * err;
+                ++beyond;
+                if (interior.contains(cv::Point2d(belongs.x(), belongs.y()))) worst = std::max(worst, err);
+            }
+        std::printf("triangulated, %.2f px noise: ring held out %.3f px RMS (%.3f worst), extended %.1f px; beyond the "
+                    "grid %d pixels %.3f px RMS (%.3f worst)\n",
+                    noise, e.ringRmsPx, e.ringMaxPx, e.px, beyond, std::sqrt(sum / std::max(beyond, 1)), worst);
+        // The refit's miss grows with the noise, not by orders of magnitude.
+        EXPECT_LT(e.ringRmsPx, 40 * noise) << e.reason;
+        if (noise < 0.03) {
+            EXPECT_GT(e.px, 20) << e.reason;
+        }
+        if (e.px > 0) {
+            EXPECT_GT(beyond, 1000);
+            EXPECT_LT(std::sqrt(sum / beyond), 0.5);
+            EXPECT_LT(worst, 1.0);
+        } else {
+            EXPECT_EQ(beyond, 0);
+        }
+    }
 }
 
 TEST(GridExtension, NotForSmallGridsOrAGridAtTheEdge) {

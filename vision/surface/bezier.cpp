@@ -392,6 +392,18 @@ BezierFit fitRationalBezier(const std::vector<Eigen::Vector2d>& source, const st
     return fitComposite(source, target, layout, options, single);
 }
 
+BezierFit fitRationalBezierWithDenominator(const std::vector<Eigen::Vector2d>& source,
+                                           const std::vector<Eigen::Vector2d>& target, const BezierLayout& layout,
+                                           const RationalBezierMap& denominatorOf, const BezierFitOptions& options) {
+    checkInput(source, target, layout);
+    BezierFit fit;
+    fit.map = RationalBezierMap(layout);
+    const Problem p = makeProblem(source, target, fit.map, options);
+    toMap(linearControlPoints(p, subdividedLogWeights(denominatorOf, fit.map)), fit.map);
+    measure(fit, source, target);
+    return fit;
+}
+
 BezierFit fitRationalBezierAuto(const std::vector<Eigen::Vector2d>& source, const std::vector<Eigen::Vector2d>& target,
                                 const BezierFitOptions& options) {
     if (source.empty()) throw std::invalid_argument("rational Bezier fit: no correspondences");

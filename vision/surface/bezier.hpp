@@ -106,6 +106,14 @@ struct BezierFit {
 BezierFit fitRationalBezier(const std::vector<Eigen::Vector2d>& source, const std::vector<Eigen::Vector2d>& target,
                             const BezierLayout& layout, const BezierFitOptions& options = {});
 
+// The control points of `layout` that fit the correspondences best (linear)
+// with the denominator of `denominatorOf` as it is over layout.domain (its
+// weights there, exact: a denominator is one polynomial over its map's
+// domain, and layout.domain lies inside it, where it stays positive).
+BezierFit fitRationalBezierWithDenominator(const std::vector<Eigen::Vector2d>& source,
+                                           const std::vector<Eigen::Vector2d>& target, const BezierLayout& layout,
+                                           const RationalBezierMap& denominatorOf, const BezierFitOptions& options = {});
+
 // Tries one patch, then 2x2, 3x3, ... cells over the bounding box of the
 // source points, each fitted to two correspondences in three and measured
 // at the third, and keeps the fewest cells that meet the options' RMS or come

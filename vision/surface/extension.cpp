@@ -21,13 +21,38 @@ GridExtension gridExtension(const SurfaceMapping& m, cv::Size projector, const B
             innerProj.push_back(m.projectorCorners[at(c, r)]);
             innerCam.push_back(m.cameraCorners[at(c, r)]);
         }
-    const SurfaceMapping inner = fitSurfaceMapping(innerProj, innerCam, cv::Size(cols - 2, rows - 2), fit);
+    // The inner grid's own map, R^-1 only (the ring is predicted in camera
+    // px). The denominator, the rational part that carries the perspective
+    // (global, smooth), is the full fit's as it is over the inner grid; the
+    // control points, which carry the surface's shape, are fitted to the
+    // inner corners alone. Refitted freely, the weights of a grid short of
+    // its ring follow the corners' noise and the denominator, positive over
+    // the grid, can come near zero one square beyond it: with the noise of
+    // triangulated corners (0.1 to 0.2 px) a 14x7 refit missed its ring by
+    // tens of px while the full fit held there within 1 px.
+    const BezierLayout& full = m.camFromProj.layout();
+    Eigen::Vector2d lo = innerProj.front(), hi = innerProj.front();
+    for (const auto& p : innerProj) {
+        lo = lo.cwiseMin(p);
+        hi = hi.cwiseMax(p);
+    }
+    BezierLayout layout = full;
+    layout.domain = cv::Rect2d(lo.x() - 0.5, lo.y() - 0.5, hi.x() - lo.x() + 1, hi.y() - lo.y() + 1);
+    layout.degU = std::min(full.degU, cols - 3);
+    layout.degV = std::min(full.degV, rows - 3);
+    while ((layout.cellsX > 1 || layout.cellsY > 1) &&
+           innerProj.size() < static_cast<size_t>(layout.cellsX * layout.cellsY * std::max(fit.minPointsPerCell, 1))) {
+        layout.cellsX = std::max(1, layout.cellsX - 1);
+        layout.cellsY = std::max(1, layout.cellsY - 1);
+    }
+    const RationalBezierMap inner =
+        fitRationalBezierWithDenominator(innerProj, innerCam, layout, m.camFromProj, fit).map;
     double sum = 0;
     int n = 0;
     for (int r = 0; r < rows; ++r)
         for (int c = 0; c < cols; ++c) {
             if (r != 0 && r != rows - 1 && c != 0 && c != cols - 1) continue;
-            const double d = (inner.camFromProj(m.projectorCorners[at(c, r)]) - m.cameraCorners[at(c, r)]).norm();
+            const double d = (inner(m.projectorCorners[at(c, r)]) - m.cameraCorners[at(c, r)]).norm();
             sum += d * d;
             e.ringMaxPx = std::max(e.ringMaxPx, d);
             ++n;
