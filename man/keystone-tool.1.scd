@@ -51,13 +51,20 @@ renderer's warp to an image.
 	*--inner* is the count of inner corners; *--json* prints {"found",
 	"corners", "ms"}; *--draw* writes the corners, labels and mesh.
 
-*fit-surface* *--capture* _IMG_ *--inner* _COLSxROWS_ *--proj-corners* _FILE.json_ *--projector* _WxH_ *--content* _WxH_ *--out* _MAP.yml_ [*--draw* _OUT.png_]
+*fit-surface* *--capture* _IMG_ *--inner* _COLSxROWS_ *--proj-corners* _FILE.json_ *--projector* _WxH_ *--content* _WxH_ *--out* _MAP.yml_ [*--draw* _OUT.png_] [*--extend*]
 	Fit the camera-projector mapping of a non-planar surface from a
 	photograph (*--capture*) of the projected checkerboard whose inner
 	corners in projector pixels are in *--proj-corners*, choose the
 	largest rectangle of the *--content* aspect the viewer sees, and write
 	the warp map (map_x, map_y at the *--projector* size, target_rect) to
 	*--out* atomically. *--draw* writes the mesh, coverage and rectangle.
+	The rectangle and the map keep inside the corner grid unless
+	*--extend* is given: then they reach up to one square beyond it (at
+	most to the projector image's edge) where a fit without the grid's
+	outer ring predicts that ring within 0.5 camera px RMS and 1 px at
+	worst, as *[surface] extend* does in the daemon; the printed object
+	adds extended_px, ring_rms_camera_px, ring_max_camera_px and, when it
+	does not extend, not_extended with the reason.
 
 *surface-sheet* *--before* _OUT.png_ *--after* _OUT.png_ *--pair* _OUT0.png_,_OUT1.png_ [*--pair-map* _MAP.yml_] [*--out* _DIR_]
 	The contact sheet of *make demo-surface*: what the simulated viewer

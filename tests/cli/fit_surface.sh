@@ -50,6 +50,28 @@ sed -n 's/.*"target_rect": *\[\([^]]*\)\].*/\1/p' "$TMP/out" | awk -F', *' '
 grep -q '"rms_camera_px": *[0-9.e-]*' "$TMP/out" || fail "no rms_camera_px in $(cat "$TMP/out")"
 grep -q '"ms": *[0-9.]*' "$TMP/out" || fail "no ms in $(cat "$TMP/out")"
 
+# Without --extend nothing is said of an extension (the contract's output).
+grep -q 'extended_px' "$TMP/out" && fail "extended_px without --extend: $(cat "$TMP/out")"
+# --extend: the board is flat and seen square-on, so the fit without the
+# outer ring predicts it exactly and the map reaches one square beyond the
+# grid (60 projector px: the margin above and below, 34 camera px there):
+# target_rect grows past the corners (333 x 187 against 279 x 157), within
+# one square of them, still 16:9.
+run --out "$TMP/map_ext.yml" --extend > "$TMP/out" 2> "$TMP/err" || fail "exit status $? with --extend"
+sed -n 's/.*"extended_px": *\([0-9.e+-]*\).*/\1/p' "$TMP/out" | awk '{ if ($1 < 59 || $1 > 61) { print "extended_px " $1; exit 1 } }
+  END { if (NR != 1) { print "no extended_px"; exit 1 } }' || fail "--extend: $(cat "$TMP/out")"
+grep -q '"ring_rms_camera_px": *[0-9.e-]*' "$TMP/out" || fail "no ring_rms_camera_px in $(cat "$TMP/out")"
+grep -q 'not_extended' "$TMP/out" && fail "--extend refused on a flat board: $(cat "$TMP/out")"
+sed -n 's/.*"target_rect": *\[\([^]]*\)\].*/\1/p' "$TMP/out" | awk -F', *' '
+  { if ($1 < 119 || $1 + $3 > 480 || $2 < 99 || $2 + $4 > 380) { print "beyond one square: " $0; exit 1 }
+    if ($3 < 320) { print "not wider than the grid: " $3; exit 1 }
+    a = $3 / $4 / (16 / 9); if (a < 0.995 || a > 1.005) { print "aspect off: " $3 / $4; exit 1 } }
+  END { if (NR != 1) { print "no target_rect"; exit 1 } }' \
+  || fail "--extend target_rect in $(cat "$TMP/out")"
+for key in map_x map_y target_rect; do
+  grep -q "^$key:" "$TMP/map_ext.yml" || fail "no $key in the extended MAP.yml"
+done
+
 # Bad input: a clear error, non-zero exit, and the map written before kept.
 cp "$TMP/map.yml" "$TMP/map.before"
 expect_error() {

@@ -3,10 +3,16 @@
 //
 //   fit-surface --capture IMG --inner COLSxROWS --proj-corners FILE.json
 //               --projector WxH --content WxH --out MAP.yml [--draw OUT.png]
+//               [--extend]
 //
 // Prints one JSON object: the fit's RMS in camera and projector pixels, the
 // patches per side, target_rect and the time from image in hand to map
-// ready (detection included, decoding and writing excluded).
+// ready (detection included, decoding and writing excluded). Without
+// --extend the map and target_rect keep inside the corner grid, as the
+// conventions describe; with it they reach beyond the grid as far as the
+// fit is shown to extrapolate (vision/surface/extension.hpp), and the
+// object says how far (extended_px, ring_rms_camera_px, ring_max_camera_px)
+// or why not (not_extended).
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
@@ -56,6 +62,7 @@ std::vector<cv::Point2d> readCorners(const std::string& path) {
 
 int runFitSurface(int argc, char** argv) {
     std::string capture, cornersFile, out, draw;
+    bool extend = false;
     cv::Size inner, projector, content;
     for (int i = 1; i < argc; ++i) {
         const std::string flag = argv[i];
@@ -70,6 +77,7 @@ int runFitSurface(int argc, char** argv) {
         else if (flag == "--content") content = parseDims(flag, value(), 'x');
         else if (flag == "--out") out = value();
         else if (flag == "--draw") draw = value();
+        else if (flag == "--extend") extend = true;
         else throw std::invalid_argument("unknown option " + flag);
     }
     if (capture.empty() || cornersFile.empty() || out.empty() || inner.empty() || projector.empty() || content.empty())
@@ -89,7 +97,9 @@ int runFitSurface(int argc, char** argv) {
     const vision::surface::CheckerboardDetection detection = vision::surface::detectCheckerboard(image, inner);
     if (!detection.found) throw std::runtime_error(capture + ": checkerboard not found: " + detection.reason);
     corners.seen = detection.corners;
-    const vision::surface::SurfaceFit fit = vision::surface::fitSurface({corners}, inner, content, image.size());
+    vision::surface::SurfaceFitOptions options;
+    options.extendBeyondGrid = extend;
+    const vision::surface::SurfaceFit fit = vision::surface::fitSurface({corners}, inner, content, image.size(), options);
     const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
     if (!fit.ok) throw std::runtime_error(capture + ": " + fit.reason);
 
@@ -102,6 +112,13 @@ int runFitSurface(int argc, char** argv) {
     nlohmann::json j = {{"rms_camera_px", m.rmsCameraPx},     {"max_camera_px", m.maxCameraPx},
                         {"rms_projector_px", m.rmsProjectorPx}, {"patches", m.cellsCamFromProj},
                         {"target_rect", {r.x, r.y, r.width, r.height}}, {"ms", ms}};
+    if (!fit.extensions.empty()) {
+        const vision::surface::GridExtension& e = fit.extensions.front();
+        j["extended_px"] = e.px;
+        j["ring_rms_camera_px"] = e.ringRmsPx;
+        j["ring_max_camera_px"] = e.ringMaxPx;
+        if (!e.reason.empty()) j["not_extended"] = e.reason;
+    }
     std::printf("%s\n", j.dump().c_str());
     return 0;
 }

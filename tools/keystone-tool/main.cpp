@@ -23,7 +23,7 @@ const Command kCommands[] = {
     {"calibrate-camera", keystone::tool::runCalibrateCamera, "calibrate-camera IMAGE... --inner COLSxROWS --square METRES --out FILE.yml [--json]"},
     {"calibrate-procam", keystone::tool::runCalibrateProcam, "calibrate-procam --captures DIR --out FILE.yml [--json]: solve a recorded calibrate projector session"},
     {"warp", keystone::tool::runWarp, "warp --in IMG (--homography h0,...,h8 --size WxH | --map MAP.yml) [--renderer gl|cpu] (--out OUT.png | --bench N [--json])"},
-    {"fit-surface", keystone::tool::runFitSurface, "fit-surface --capture IMG --inner COLSxROWS --proj-corners FILE.json --projector WxH --content WxH --out MAP.yml [--draw OUT.png]"},
+    {"fit-surface", keystone::tool::runFitSurface, "fit-surface --capture IMG --inner COLSxROWS --proj-corners FILE.json --projector WxH --content WxH --out MAP.yml [--draw OUT.png] [--extend]"},
     {"surface-sheet", keystone::tool::runSurfaceSheet, "surface-sheet --before OUT.png --after OUT.png --pair OUT0.png,OUT1.png [--pair-map MAP.yml] [--out DIR]: the surface demo's contact sheet"},
 };
 
