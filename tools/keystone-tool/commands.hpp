@@ -14,5 +14,6 @@ int runDetectCheckerboard(int argc, char** argv);
 int runCalibrateCamera(int argc, char** argv);
 int runSurfaceSheet(int argc, char** argv);
 int runCalibrateProcam(int argc, char** argv);
+int runCompareProcam(int argc, char** argv);
 
 }  // namespace keystone::tool

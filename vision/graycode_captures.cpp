@@ -1,0 +1,83 @@
+#include "vision/graycode_captures.hpp"
+
+#include <cmath>
+#include <opencv2/core.hpp>
+
+#include "vision/calibration.hpp"
+
+namespace keystone::vision {
+
+namespace {
+
+cv::FileStorage readYaml(const std::string& text) {
+    const std::string yaml = text.rfind("%YAML", 0) == 0 ? text : "%YAML:1.0\n" + text;
+    return cv::FileStorage(yaml, cv::FileStorage::READ | cv::FileStorage::MEMORY | cv::FileStorage::FORMAT_YAML);
+}
+
+}  // namespace
+
+std::string serializeGrayCodeRecording(const GrayCodeRecording& r) {
+    cv::FileStorage fs(".yml", cv::FileStorage::WRITE | cv::FileStorage::MEMORY | cv::FileStorage::FORMAT_YAML);
+    cv::Mat K(3, 3, CV_64F);
+    for (int i = 0; i < 3; ++i)
+        for (int j = 0; j < 3; ++j) K.at<double>(i, j) = r.camera.K(i, j);
+    const auto& k = r.camera.distortion;
+    const cv::Mat dist = (cv::Mat_<double>(1, 5) << k.k1, k.k2, k.p1, k.p2, k.k3);
+    fs << "method" << "graycode";
+    fs << "camera_width" << r.camera.width << "camera_height" << r.camera.height << "camera_matrix" << K
+       << "camera_distortion" << dist;
+    fs << "board_cols" << r.board.inner.width << "board_rows" << r.board.inner.height << "board_square"
+       << r.board.squareMetres;
+    fs << "projector_width" << r.code.width << "projector_height" << r.code.height << "code_period_px"
+       << r.code.periodPx << "code_phase_steps" << r.code.phaseSteps << "code_gamma" << r.code.gamma;
+    fs << "poses" << r.poses;
+    return fs.releaseAndGetString();
+}
+
+std::string recordedMethod(const std::string& text, const std::string& source) {
+    cv::FileStorage fs = readYaml(text);
+    const cv::FileNode n = fs["method"];
+    if (n.empty()) return "crosses";
+    if (!n.isString()) throw CalibrationError(source, "method", "must be a string");
+    const std::string m = static_cast<std::string>(n);
+    if (m != "graycode" && m != "crosses")
+        throw CalibrationError(source, "method", "'" + m + "' is not graycode or crosses");
+    return m;
+}
+
+GrayCodeRecording parseGrayCodeRecording(const std::string& text, const std::string& source) {
+    GrayCodeRecording r;
+    r.camera = parseCameraCalibration(text, source);
+    cv::FileStorage fs = readYaml(text);
+    const auto number = [&](const char* key, double lo, double hi) {
+        const cv::FileNode n = fs[key];
+        if (n.empty()) throw CalibrationError(source, key, "missing");
+        if (!n.isReal() && !n.isInt()) throw CalibrationError(source, key, "must be a number");
+        const double v = static_cast<double>(n);
+        if (!std::isfinite(v) || v < lo || v > hi)
+            throw CalibrationError(source, key, "out of range (" + std::to_string(lo) + " .. " + std::to_string(hi) + ")");
+        return v;
+    };
+    const auto integer = [&](const char* key, int lo, int hi) {
+        const cv::FileNode n = fs[key];
+        if (n.empty()) throw CalibrationError(source, key, "missing");
+        if (!n.isInt()) throw CalibrationError(source, key, "must be an integer");
+        const int v = static_cast<int>(n);
+        if (v < lo || v > hi)
+            throw CalibrationError(source, key, "out of range (" + std::to_string(lo) + " .. " + std::to_string(hi) + ")");
+        return v;
+    };
+    if (recordedMethod(text, source) != "graycode") throw CalibrationError(source, "method", "not a Gray code session");
+    r.board.inner = {integer("board_cols", 2, 64), integer("board_rows", 2, 64)};
+    r.board.squareMetres = number("board_square", 0.002, 1);
+    r.code.width = integer("projector_width", 16, 16384);
+    r.code.height = integer("projector_height", 16, 16384);
+    r.code.periodPx = integer("code_period_px", 4, 1024);
+    if (r.code.periodPx % 2 != 0) throw CalibrationError(source, "code_period_px", "must be even");
+    r.code.phaseSteps = integer("code_phase_steps", 3, 64);
+    r.code.gamma = number("code_gamma", 0.2, 5);
+    r.poses = integer("poses", 0, 1000);
+    return r;
+}
+
+}  // namespace keystone::vision
