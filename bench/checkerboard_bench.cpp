@@ -1,21 +1,26 @@
 // The checkerboard detector against OpenCV's two detectors on the same
 // images, one core: the simulated hard cases at 1024x768 (boards 14x9,
 // 19x13, 28x21) and OpenCV's own sample photographs (9x6), when installed.
-// Each benchmark iteration detects every image of its set once; the
-// counters give the median CPU time per image (ms), how many were found, and the
-// accuracy (RMS against the simulator's truth; for the photographs the mean
-// distance to OpenCV's classic corners refined by cornerSubPix 11x11).
+// The three detectors run side by side, image by image (see
+// BM_CheckerboardSideBySide); the counters give each one's median CPU time
+// per image (ms), how many were found, the accuracy (RMS against the
+// simulator's truth; for the photographs the mean distance to OpenCV's
+// classic corners refined by cornerSubPix 11x11) and the ratio of our time
+// to classic's, per image and over the set. Run it pinned to one core:
+// `taskset -c 1 keystone-bench --benchmark_filter=Checkerboard`.
 #include <benchmark/benchmark.h>
 
 #include <algorithm>
-#include <ctime>
 #include <cmath>
+#include <cstring>
+#include <ctime>
 #include <filesystem>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/core/utility.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <optional>
+#include <string>
 #include <vector>
 
 #include "sim/checkerboard_cases.hpp"
@@ -31,6 +36,7 @@ struct Image {
     cv::Size inner;
     std::vector<cv::Point2d> truth;  // simulator truth or OpenCV's reference; empty when none
     bool truthIsSim = false;
+    std::string name;  // the photograph's file name, or the case and board
 };
 
 std::vector<Image> simImages() {
@@ -43,6 +49,7 @@ std::vector<Image> simImages() {
             cv::cvtColor(capture.render({pattern.image}, 7), im.gray, cv::COLOR_BGR2GRAY);
             im.inner = inner;
             im.truthIsSim = true;
+            im.name = c.name + "_" + std::to_string(inner.width) + "x" + std::to_string(inner.height);
             for (const auto& t : capture.projectorToCamera(0, pattern.corners)) im.truth.push_back(t ? *t : cv::Point2d(-1e9, -1e9));
             out.push_back(std::move(im));
         }
@@ -67,6 +74,7 @@ std::vector<Image> photoImages() {
             im.gray = cv::imread((dir / name).string(), cv::IMREAD_GRAYSCALE);
             if (im.gray.empty()) continue;
             im.inner = {9, 6};
+            im.name = std::string(name, name + std::strlen(name) - 4);
             std::vector<cv::Point2f> ref;
             if (classic(im.gray, im.inner, ref))
                 for (const auto& r : ref) im.truth.emplace_back(r);
@@ -76,9 +84,12 @@ std::vector<Image> photoImages() {
 }
 
 const std::vector<Image>& imageSet(int set) {
-    static const std::vector<Image> sim = simImages();
+    if (set == 0) {
+        static const std::vector<Image> sim = simImages();
+        return sim;
+    }
     static const std::vector<Image> photos = photoImages();
-    return set == 0 ? sim : photos;
+    return photos;
 }
 
 // Error of the corners found against the image's truth: RMS in pattern
@@ -109,58 +120,94 @@ double threadCpuMs() {
     return 1e3 * static_cast<double>(ts.tv_sec) + 1e-6 * static_cast<double>(ts.tv_nsec);
 }
 
-enum class Detector { Ours, Classic, Sb };
+// The three detectors side by side: each iteration runs all three on every
+// image of the set, image by image, in an order that rotates from one
+// iteration to the next (so none always runs first, on a cold cache, or
+// always right after another's allocations). Each detection is timed by
+// this thread's CPU time. Interleaved, a change in the machine's load
+// during the run falls on the three alike, instead of on whichever detector
+// ran its whole set then.
+//
+// Counters: per detector the median over the images of each image's
+// median time (ms), found and error (first iteration); the ratio of our
+// median to classic's (`ratio`, the gate: at most 0.5), the median
+// of the per-image ratios (`ratio_img`, each image's median time ours over
+// classic's) and their spread (`ratio_max`, the worst image), and per image
+// its ratio (`r:NAME`).
+enum Detector { kOurs, kClassic, kSb, kDetectors };
 
-void run(benchmark::State& state, Detector which) {
+double median(std::vector<double> v) {
+    if (v.empty()) return NAN;
+    std::nth_element(v.begin(), v.begin() + static_cast<ptrdiff_t>(v.size() / 2), v.end());
+    return v[v.size() / 2];
+}
+
+void BM_CheckerboardSideBySide(benchmark::State& state) {
     cv::setNumThreads(1);
     const auto& images = imageSet(static_cast<int>(state.range(0)));
     if (images.empty()) {
         state.SkipWithError("no images (opencv-doc's sample photographs not installed)");
         return;
     }
-    std::vector<double> ms;
-    int found = 0;
-    double errSum = 0;
-    int errCount = 0;
-    bool first = true;
+    // ms[detector][image]: the image's times, one per iteration.
+    std::vector<std::vector<std::vector<double>>> ms(kDetectors, std::vector<std::vector<double>>(images.size()));
+    int found[kDetectors] = {};
+    double errSum[kDetectors] = {};
+    int errCount[kDetectors] = {};
+    int iteration = 0;
     for (auto _ : state) {
-        for (const Image& im : images) {
-            std::vector<cv::Point2d> corners;
-            bool ok = false;
-            const double t0 = threadCpuMs();
-            if (which == Detector::Ours) {
-                const auto d = kvs::detectCheckerboard(im.gray, im.inner);
-                ok = d.found;
-                corners = d.corners;
-            } else {
-                std::vector<cv::Point2f> c;
-                ok = which == Detector::Classic ? classic(im.gray, im.inner, c) : cv::findChessboardCornersSB(im.gray, im.inner, c);
-                for (const auto& p : c) corners.emplace_back(p);
-            }
-            ms.push_back(threadCpuMs() - t0);
-            if (!first) continue;
-            found += ok;
-            if (ok) {
-                // OpenCV orders from either end: compare by nearest for it.
-                const double e = error(im, corners, im.truthIsSim && which == Detector::Ours);
+        for (size_t i = 0; i < images.size(); ++i) {
+            const Image& im = images[i];
+            for (int k = 0; k < kDetectors; ++k) {
+                const int which = (k + iteration + static_cast<int>(i)) % kDetectors;
+                std::vector<cv::Point2d> corners;
+                bool ok = false;
+                const double t0 = threadCpuMs();
+                if (which == kOurs) {
+                    const auto d = kvs::detectCheckerboard(im.gray, im.inner);
+                    ok = d.found;
+                    corners = d.corners;
+                } else {
+                    std::vector<cv::Point2f> c;
+                    ok = which == kClassic ? classic(im.gray, im.inner, c) : cv::findChessboardCornersSB(im.gray, im.inner, c);
+                    for (const auto& p : c) corners.emplace_back(p);
+                }
+                ms[static_cast<size_t>(which)][i].push_back(threadCpuMs() - t0);
+                if (iteration > 0 || !ok) continue;
+                ++found[which];
+                // RMS in pattern order for ours against the simulator (the
+                // labels are checked too); OpenCV orders from either end,
+                // and the photographs' reference is OpenCV's: by nearest.
+                const bool ordered = im.truthIsSim && which == kOurs;
+                const double e = error(im, corners, ordered);
                 if (std::isfinite(e)) {
-                    errSum += im.truthIsSim && which == Detector::Ours ? e * e : e;
-                    ++errCount;
+                    errSum[which] += ordered ? e * e : e;
+                    ++errCount[which];
                 }
             }
         }
-        first = false;
+        ++iteration;
     }
-    std::nth_element(ms.begin(), ms.begin() + static_cast<ptrdiff_t>(ms.size() / 2), ms.end());
+    static const char* const kNames[kDetectors] = {"ours", "classic", "sb"};
+    std::vector<double> perImage[kDetectors];
+    for (int d = 0; d < kDetectors; ++d) {
+        for (const auto& t : ms[static_cast<size_t>(d)]) perImage[d].push_back(median(t));
+        state.counters[std::string(kNames[d]) + "_ms"] = median(perImage[d]);
+        state.counters[std::string(kNames[d]) + "_found"] = found[d];
+        if (errCount[d])
+            state.counters[std::string(kNames[d]) + "_err"] =
+                d == kOurs && images.front().truthIsSim ? std::sqrt(errSum[d] / errCount[d]) : errSum[d] / errCount[d];
+    }
+    std::vector<double> ratios;
+    for (size_t i = 0; i < images.size(); ++i) {
+        ratios.push_back(perImage[kOurs][i] / perImage[kClassic][i]);
+        state.counters["r:" + images[i].name] = ratios.back();
+    }
     state.counters["images"] = static_cast<double>(images.size());
-    state.counters["found"] = found;
-    state.counters["median_ms"] = ms[ms.size() / 2];
-    if (errCount) state.counters["err_px"] = which == Detector::Ours && images.front().truthIsSim ? std::sqrt(errSum / errCount) : errSum / errCount;
+    state.counters["ratio"] = median(perImage[kOurs]) / median(perImage[kClassic]);
+    state.counters["ratio_img"] = median(ratios);
+    state.counters["ratio_max"] = *std::max_element(ratios.begin(), ratios.end());
 }
-
-void BM_CheckerboardOurs(benchmark::State& s) { run(s, Detector::Ours); }
-void BM_CheckerboardOpenCvClassic(benchmark::State& s) { run(s, Detector::Classic); }
-void BM_CheckerboardOpenCvSB(benchmark::State& s) { run(s, Detector::Sb); }
 
 // The largest board, 28x21 at 1024x768, on the hardest-lit case.
 void BM_CheckerboardOurs28x21(benchmark::State& state) {
@@ -181,7 +228,8 @@ void BM_CheckerboardOurs28x21(benchmark::State& state) {
 }  // namespace
 
 // Argument: 0 = simulated hard cases, 1 = OpenCV's sample photographs.
-BENCHMARK(BM_CheckerboardOurs)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond)->Iterations(3);
-BENCHMARK(BM_CheckerboardOpenCvClassic)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond)->Iterations(3);
-BENCHMARK(BM_CheckerboardOpenCvSB)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond)->Iterations(1);
+// The simulated set costs classic some 15 s per iteration (its searches on
+// `folds`), the photographs about 1.3 s (mostly SB's).
+BENCHMARK(BM_CheckerboardSideBySide)->Arg(0)->Unit(benchmark::kMillisecond)->Iterations(3);
+BENCHMARK(BM_CheckerboardSideBySide)->Arg(1)->Unit(benchmark::kMillisecond)->Iterations(15);
 BENCHMARK(BM_CheckerboardOurs28x21)->Unit(benchmark::kMillisecond)->MeasureProcessCPUTime();

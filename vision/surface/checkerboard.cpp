@@ -4,11 +4,11 @@
 
 #include <algorithm>
 #include <climits>
-#include <iterator>
 #include <cmath>
-#include <map>
+#include <cstdint>
 #include <opencv2/imgproc.hpp>
 #include <stdexcept>
+#include <vector>
 
 #include "vision/surface/checkerboard_detail.hpp"
 
@@ -43,12 +43,53 @@ namespace {
 
 using detail::Candidate;
 
+// The labelled corners, dense over the box of the labels they started
+// with: [i0, i0 + w) x [j0, j0 + h), column-major (the order of the
+// labels (i, j) sorted). A few thousand lookups per detection, so no map.
 struct Grid {
-    std::map<std::pair<int, int>, cv::Point2d> at;  // lattice label -> position
-    int iMin = INT_MAX, iMax = INT_MIN, jMin = INT_MAX, jMax = INT_MIN;
+    int i0 = 0, j0 = 0, w = 0, h = 0;
+    std::vector<cv::Point2d> cell;
+    std::vector<uint8_t> present;
+    int count = 0;
+    int iMin = INT_MAX, iMax = INT_MIN, jMin = INT_MAX, jMax = INT_MIN;  // extent of the present points
 
-    bool has(int i, int j) const { return at.count({i, j}) != 0; }
-    cv::Point2d get(int i, int j) const { return at.at({i, j}); }
+    void reset(int iLo, int iHi, int jLo, int jHi) {
+        i0 = iLo;
+        j0 = jLo;
+        w = iHi - iLo + 1;
+        h = jHi - jLo + 1;
+        cell.assign(static_cast<size_t>(w) * static_cast<size_t>(h), cv::Point2d());
+        present.assign(cell.size(), 0);
+        count = 0;
+    }
+    bool inside(int i, int j) const { return i >= i0 && j >= j0 && i < i0 + w && j < j0 + h; }
+    size_t index(int i, int j) const { return static_cast<size_t>(i - i0) * static_cast<size_t>(h) + static_cast<size_t>(j - j0); }
+    bool has(int i, int j) const { return inside(i, j) && present[index(i, j)]; }
+    cv::Point2d get(int i, int j) const { return cell[index(i, j)]; }
+    // (i, j) must lie inside the box.
+    void set(int i, int j, cv::Point2d p) {
+        const size_t k = index(i, j);
+        count += !present[k];
+        present[k] = 1;
+        cell[k] = p;
+    }
+    void erase(int i, int j) {
+        if (!has(i, j)) return;
+        present[index(i, j)] = 0;
+        --count;
+    }
+    int size() const { return count; }
+    // f(i, j, position) for each present point, in label order.
+    template <typename F>
+    void each(F&& f) const { eachOf(*this, f); }
+    template <typename F>
+    void each(F&& f) { eachOf(*this, f); }
+    template <typename Self, typename F>
+    static void eachOf(Self& g, F& f) {
+        for (int i = g.i0; i < g.i0 + g.w; ++i)
+            for (int j = g.j0; j < g.j0 + g.h; ++j)
+                if (const size_t k = g.index(i, j); g.present[k]) f(i, j, g.cell[k]);
+    }
     int width() const { return iMax - iMin + 1; }
     int height() const { return jMax - jMin + 1; }
 };
@@ -56,32 +97,33 @@ struct Grid {
 void updateExtent(Grid& g) {
     g.iMin = g.jMin = INT_MAX;
     g.iMax = g.jMax = INT_MIN;
-    for (const auto& [key, p] : g.at) {
-        g.iMin = std::min(g.iMin, key.first);
-        g.iMax = std::max(g.iMax, key.first);
-        g.jMin = std::min(g.jMin, key.second);
-        g.jMax = std::max(g.jMax, key.second);
-    }
+    g.each([&](int i, int j, const cv::Point2d&) {
+        g.iMin = std::min(g.iMin, i);
+        g.iMax = std::max(g.iMax, i);
+        g.jMin = std::min(g.jMin, j);
+        g.jMax = std::max(g.jMax, j);
+    });
 }
 
 // Outer rows and columns holding less than a third of their length are
 // stray candidates that joined the grid (a corner-like spot just outside
 // the board), not the board's own border: they are cut.
 void trimStrays(Grid& g) {
-    for (bool cut = true; cut && g.at.size() > 4;) {
+    for (bool cut = true; cut && g.size() > 4;) {
         cut = false;
         updateExtent(g);
         const auto count = [&](bool column, int k) {
             int n = 0;
-            for (const auto& [key, p] : g.at) n += (column ? key.first : key.second) == k;
+            g.each([&](int i, int j, const cv::Point2d&) { n += (column ? i : j) == k; });
             return n;
         };
         const struct { bool column; int k; int length; } sides[4] = {
             {true, g.iMin, g.height()}, {true, g.iMax, g.height()}, {false, g.jMin, g.width()}, {false, g.jMax, g.width()}};
         for (const auto& s : sides) {
             if (3 * count(s.column, s.k) >= s.length) continue;
-            for (auto it = g.at.begin(); it != g.at.end();)
-                it = (s.column ? it->first.first : it->first.second) == s.k ? g.at.erase(it) : std::next(it);
+            for (int i = g.iMin; i <= g.iMax; ++i)
+                for (int j = g.jMin; j <= g.jMax; ++j)
+                    if ((s.column ? i : j) == s.k) g.erase(i, j);
             cut = true;
             break;
         }
@@ -91,20 +133,29 @@ void trimStrays(Grid& g) {
 
 Grid toGrid(const std::vector<Candidate>& c, const detail::Labelling& l) {
     Grid g;
+    int iLo = INT_MAX, iHi = INT_MIN, jLo = INT_MAX, jHi = INT_MIN;
+    for (const cv::Point q : l.label)
+        if (q.x != INT_MIN) {
+            iLo = std::min(iLo, q.x);
+            iHi = std::max(iHi, q.x);
+            jLo = std::min(jLo, q.y);
+            jHi = std::max(jHi, q.y);
+        }
+    if (iLo > iHi) return g;
+    g.reset(iLo, iHi, jLo, jHi);
     for (size_t k = 0; k < c.size(); ++k) {
         const cv::Point q = l.label[k];
-        if (q.x != INT_MIN) g.at[{q.x, q.y}] = c[k].p;
+        if (q.x != INT_MIN) g.set(q.x, q.y, c[k].p);
     }
     // A corner of the board is the corner of at least one complete quad; a
     // stray candidate hanging on by an edge or two is not.
     Grid quads = g;
-    for (const auto& [key, p] : g.at) {
-        const auto [i, j] = key;
+    g.each([&](int i, int j, const cv::Point2d&) {
         bool inQuad = false;
         for (const int di : {-1, 1})
             for (const int dj : {-1, 1}) inQuad = inQuad || (g.has(i + di, j) && g.has(i, j + dj) && g.has(i + di, j + dj));
-        if (!inQuad) quads.at.erase(key);
-    }
+        if (!inQuad) quads.erase(i, j);
+    });
     trimStrays(quads);
     return quads;
 }
@@ -144,17 +195,17 @@ double spacing(const Grid& g, int i, int j) {
 // Each inner point of the grid lies near the middle of its neighbours: a
 // wrong label or a stray candidate breaks that.
 bool consistent(const Grid& g) {
-    for (const auto& [key, p] : g.at) {
-        const auto [i, j] = key;
+    bool regular = true;
+    g.each([&](int i, int j, const cv::Point2d& p) {
         for (const auto& d : {std::make_pair(1, 0), std::make_pair(0, 1)}) {
-            if (!g.has(i - d.first, j - d.second) || !g.has(i + d.first, j + d.second)) continue;
+            if (!regular || !g.has(i - d.first, j - d.second) || !g.has(i + d.first, j + d.second)) continue;
             const cv::Point2d a = g.get(i - d.first, j - d.second), b = g.get(i + d.first, j + d.second);
             const cv::Point2d mid = 0.5 * (a + b);
             const double la = cv::norm(p - a), lb = cv::norm(b - p);
-            if (cv::norm(p - mid) > 0.25 * cv::norm(b - a) || la > 1.8 * lb || lb > 1.8 * la) return false;
+            if (cv::norm(p - mid) > 0.25 * cv::norm(b - a) || la > 1.8 * lb || lb > 1.8 * la) regular = false;
         }
-    }
-    return true;
+    });
+    return regular;
 }
 
 // The images and seeds of one detection, computed once for every screen.
@@ -219,20 +270,20 @@ CheckerboardDetection detectOnce(const Prepared& prep, cv::Size inner, const Che
     int board = -1, others = 0;
     for (size_t k = 0; k < grids.size(); ++k) {
         const Grid& g = grids[k];
-        if (fits(g) && static_cast<int>(g.at.size()) >= total * 3 / 4) {
+        if (fits(g) && g.size() >= total * 3 / 4) {
             if (board >= 0) {
                 out.reason = "two boards of the asked size in view";
                 return out;
             }
             board = static_cast<int>(k);
-        } else if (static_cast<int>(g.at.size()) >= std::max(6, total / 4)) {
+        } else if (g.size() >= std::max(6, total / 4)) {
             ++others;
         }
     }
     if (board < 0) {
         int largest = -1;
         for (size_t k = 0; k < grids.size(); ++k)
-            if (largest < 0 || grids[k].at.size() > grids[static_cast<size_t>(largest)].at.size()) largest = static_cast<int>(k);
+            if (largest < 0 || grids[k].size() > grids[static_cast<size_t>(largest)].size()) largest = static_cast<int>(k);
         out.reason = largest < 0 ? "no grid of corners found"
                                  : "the largest grid found is " + std::to_string(grids[static_cast<size_t>(largest)].width()) + "x" +
                                        std::to_string(grids[static_cast<size_t>(largest)].height()) + ", not " +
@@ -252,21 +303,21 @@ CheckerboardDetection detectOnce(const Prepared& prep, cv::Size inner, const Che
     // Refinement, then the corners the candidates missed: predicted from
     // their labelled neighbours, refined, and confirmed by the ring test.
     std::vector<double> sp;
-    for (const auto& [key, p] : g.at) sp.push_back(spacing(g, key.first, key.second));
+    g.each([&](int i, int j, const cv::Point2d&) { sp.push_back(spacing(g, i, j)); });
     std::nth_element(sp.begin(), sp.begin() + static_cast<ptrdiff_t>(sp.size() / 2), sp.end());
     const double medianSpacing = sp[sp.size() / 2];
     // The envelope over the grid and a square and a window beyond it (the
     // missed corners at its border, the refinement's patches).
     double x0 = 1e18, y0 = 1e18, x1 = -1e18, y1 = -1e18;
-    for (const auto& [key, p] : g.at) {
+    g.each([&](int, int, const cv::Point2d& p) {
         x0 = std::min(x0, p.x);
         y0 = std::min(y0, p.y);
         x1 = std::max(x1, p.x);
         y1 = std::max(y1, p.y);
-    }
+    });
     const double reach = 1.5 * medianSpacing + 20;
     const cv::Rect2d region(x0 - reach, y0 - reach, x1 - x0 + 2 * reach, y1 - y0 + 2 * reach);
-    const detail::Envelope envelope = detail::shadingEnvelope(ws.half, medianSpacing, region, ws);
+    const detail::Envelope envelope = detail::shadingEnvelope(ws.half, ws.quarter, medianSpacing, region, ws);
     // The window: 0.3 x the distance to the nearest grid neighbour, at most
     // 12 px. On a board of small squares (median spacing under 20 px: a
     // dense board projected on a curtain) a defocused corner's blur reaches
@@ -283,12 +334,12 @@ CheckerboardDetection detectOnce(const Prepared& prep, cv::Size inner, const Che
         return detail::refineCorner(smooth, envelope, window(s), q, ws.patch);
     };
     Grid refined = g;
-    for (auto& [key, p] : refined.at) {
+    refined.each([&](int i, int j, cv::Point2d& p) {
         cv::Point2d q = p;
-        if (refine(spacing(g, key.first, key.second), q)) p = q;
-    }
+        if (refine(spacing(g, i, j), q)) p = q;
+    });
     g = refined;
-    for (int pass = 0; pass < 3 && static_cast<int>(g.at.size()) < total; ++pass) {
+    for (int pass = 0; pass < 3 && g.size() < total; ++pass) {
         for (int j = g.jMin; j <= g.jMax; ++j)
             for (int i = g.iMin; i <= g.iMax; ++i) {
                 if (g.has(i, j)) continue;
@@ -296,10 +347,10 @@ CheckerboardDetection detectOnce(const Prepared& prep, cv::Size inner, const Che
                 if (!predict(g, i, j, q)) continue;
                 const int xi = static_cast<int>(std::lround(q.x)), yi = static_cast<int>(std::lround(q.y));
                 if (xi < border || yi < border || xi >= gray.cols - border || yi >= gray.rows - border) continue;
-                g.at[{i, j}] = q;
+                g.set(i, j, q);
                 const double s = spacing(g, i, j);
-                if (!refine(s, q) || cv::norm(q - g.at[{i, j}]) > 0.5 * window(s)) {
-                    g.at.erase({i, j});
+                if (!refine(s, q) || cv::norm(q - g.get(i, j)) > 0.5 * window(s)) {
+                    g.erase(i, j);
                     continue;
                 }
                 bool ring = false;
@@ -308,13 +359,13 @@ CheckerboardDetection detectOnce(const Prepared& prep, cv::Size inner, const Che
                         ring = detail::ringTest(smooth, static_cast<int>(std::lround(q.x)) + dx,
                                                 static_cast<int>(std::lround(q.y)) + dy, options) > 0;
                 if (ring)
-                    g.at[{i, j}] = q;
+                    g.set(i, j, q);
                 else
-                    g.at.erase({i, j});
+                    g.erase(i, j);
             }
     }
-    if (static_cast<int>(g.at.size()) != total) {
-        out.reason = "found " + std::to_string(g.at.size()) + " of the " + std::to_string(total) + " corners";
+    if (g.size() != total) {
+        out.reason = "found " + std::to_string(g.size()) + " of the " + std::to_string(total) + " corners";
         return out;
     }
     if (!consistent(g)) {
@@ -326,10 +377,10 @@ CheckerboardDetection detectOnce(const Prepared& prep, cv::Size inner, const Che
     // inner.width columns, keep the image's handedness and put the first
     // corner at the top-left (columns running right, rows down).
     cv::Point2d Ex(0, 0), Ey(0, 0);
-    for (const auto& [key, p] : g.at) {
-        if (g.has(key.first + 1, key.second)) Ex += g.get(key.first + 1, key.second) - p;
-        if (g.has(key.first, key.second + 1)) Ey += g.get(key.first, key.second + 1) - p;
-    }
+    g.each([&](int i, int j, const cv::Point2d& p) {
+        if (g.has(i + 1, j)) Ex += g.get(i + 1, j) - p;
+        if (g.has(i, j + 1)) Ey += g.get(i, j + 1) - p;
+    });
     Ex *= 1.0 / cv::norm(Ex);
     Ey *= 1.0 / cv::norm(Ey);
     double bestScore = -1e9;
@@ -355,14 +406,14 @@ CheckerboardDetection detectOnce(const Prepared& prep, cv::Size inner, const Che
         return out;
     }
     out.corners.resize(static_cast<size_t>(total));
-    for (const auto& [key, p] : g.at) {
-        const int a = bestSwap ? key.second : key.first, b = bestSwap ? key.first : key.second;
+    g.each([&](int i, int j, const cv::Point2d& p) {
+        const int a = bestSwap ? j : i, b = bestSwap ? i : j;
         const int aMin = bestSwap ? g.jMin : g.iMin, aMax = bestSwap ? g.jMax : g.iMax;
         const int bMin = bestSwap ? g.iMin : g.jMin, bMax = bestSwap ? g.iMax : g.jMax;
         const int col = bestSx > 0 ? a - aMin : aMax - a;
         const int row = bestSy > 0 ? b - bMin : bMax - b;
         out.corners[static_cast<size_t>(row * inner.width + col)] = p;
-    }
+    });
     out.found = true;
     return out;
 }

@@ -26,18 +26,20 @@ constexpr float kSeed = 0.02f;
 
 // Integer offsets of a ring of radius r, in angular order.
 struct Ring {
-    std::vector<cv::Point> offsets;
+    int n = 0;
+    std::array<int, 128> dx{}, dy{};
 };
 
 const Ring& ring(int r) {
     static const std::array<Ring, 16> kRings = [] {
         std::array<Ring, 16> rings;
         for (int radius = 1; radius < 16; ++radius) {
-            const int n = 8 * radius;
-            for (int k = 0; k < n; ++k) {
-                const double a = 2 * std::numbers::pi * k / n;
-                rings[static_cast<size_t>(radius)].offsets.emplace_back(static_cast<int>(std::lround(radius * std::cos(a))),
-                                                                        static_cast<int>(std::lround(radius * std::sin(a))));
+            Ring& entry = rings[static_cast<size_t>(radius)];
+            entry.n = 8 * radius;
+            for (int k = 0; k < entry.n; ++k) {
+                const double a = 2 * std::numbers::pi * k / entry.n;
+                entry.dx[static_cast<size_t>(k)] = static_cast<int>(std::lround(radius * std::cos(a)));
+                entry.dy[static_cast<size_t>(k)] = static_cast<int>(std::lround(radius * std::sin(a)));
             }
         }
         return rings;
@@ -46,18 +48,21 @@ const Ring& ring(int r) {
 }
 
 // One ring: contrast when it passes (and `mid`, the level half-way between
-// its bright and dark arcs), 0 otherwise.
+// its bright and dark arcs), 0 otherwise. It runs some fifteen hundred
+// times per photograph, mostly on seeds of the background that fail: the
+// values are gathered once, and each test after is a loop without branches
+// over them (so that it vectorises), the cheapest first.
 double ringContrast(const cv::Mat& img, int x, int y, int r, double minContrast, double& mid) {
-    const auto& off = ring(r).offsets;
-    const int n = static_cast<int>(off.size());
+    const Ring& points = ring(r);
+    const int n = points.n;
     std::array<int, 128> v;  // NOLINT: written before read
-    int lo = 255, hi = 0, sum = 0;
     const uchar* centre0 = img.ptr<uchar>(y) + x;
-    const auto step = static_cast<ptrdiff_t>(img.step[0]);
+    const int step = static_cast<int>(img.step[0]);
+    for (int k = 0; k < n; ++k)
+        v[static_cast<size_t>(k)] = centre0[points.dy[static_cast<size_t>(k)] * step + points.dx[static_cast<size_t>(k)]];
+    int lo = 255, hi = 0, sum = 0;
     for (int k = 0; k < n; ++k) {
-        const cv::Point d = off[static_cast<size_t>(k)];
-        const int value = centre0[d.y * step + d.x];
-        v[static_cast<size_t>(k)] = value;
+        const int value = v[static_cast<size_t>(k)];
         lo = std::min(lo, value);
         hi = std::max(hi, value);
         sum += value;
@@ -66,27 +71,26 @@ double ringContrast(const cv::Mat& img, int x, int y, int r, double minContrast,
     // Bright: above the threshold half-way between the ring's mean and its
     // mid-range, 0.5 (sum / n + (lo + hi) / 2), in integers times 4n.
     const int threshold4n = 2 * sum + n * (lo + hi);
-    std::array<uint8_t, 128> bright;  // NOLINT: written before read
+    std::array<int, 129> bright;  // NOLINT: written before read; bright[n] = bright[0]
     int nBright = 0, sumBright = 0;
     for (int k = 0; k < n; ++k) {
         const int b = 4 * n * v[static_cast<size_t>(k)] > threshold4n;
-        bright[static_cast<size_t>(k)] = static_cast<uint8_t>(b);
+        bright[static_cast<size_t>(k)] = b;
         nBright += b;
         sumBright += b * v[static_cast<size_t>(k)];
     }
     if (nBright < n / 4 || nBright > n - n / 4) return 0;
     // Four transitions around the ring, each arc at least a tenth of it (a
     // thin line crossing the ring makes four transitions too, with short
-    // dark arcs). t[i]: the last index before the i-th transition.
-    std::array<int, 4> t{};
+    // dark arcs).
+    bright[static_cast<size_t>(n)] = bright[0];
     int transitions = 0;
-    for (int k = 0; k < n; ++k) {
-        const int next = k + 1 < n ? k + 1 : 0;
-        if (bright[static_cast<size_t>(k)] == bright[static_cast<size_t>(next)]) continue;
-        if (transitions == 4) return 0;
-        t[static_cast<size_t>(transitions++)] = k;
-    }
+    for (int k = 0; k < n; ++k) transitions += bright[static_cast<size_t>(k)] ^ bright[static_cast<size_t>(k + 1)];
     if (transitions != 4) return 0;
+    // t[i]: the last index before the i-th transition.
+    std::array<int, 4> t{};
+    for (int k = 0, i = 0; k < n; ++k)
+        if (bright[static_cast<size_t>(k)] != bright[static_cast<size_t>(k + 1)]) t[static_cast<size_t>(i++)] = k;
     const int minArc = std::max(2, n / 10);
     if (t[1] - t[0] < minArc || t[2] - t[1] < minArc || t[3] - t[2] < minArc || n - t[3] + t[0] < minArc) return 0;
     // Central symmetry: the opposite point is of the same colour.
@@ -245,7 +249,8 @@ std::vector<Candidate> findCandidates(const cv::Mat& smooth, const cv::Mat& half
             // A quarter-resolution seed: the strict screen at the nearest
             // half-resolution pixels (behind one ring of the middle radius,
             // which rejects the background's seeds at less cost), the first
-            // that passes is the seed.
+            // that passes is the seed. The middle ring passed, the strict
+            // screen (two rings of three) needs one of the other two.
             static constexpr int kNear[9][2] = {{0, 0}, {1, 0}, {0, 1}, {-1, 0}, {0, -1}, {1, 1}, {-1, -1}, {1, -1}, {-1, 1}};
             const int rmid = (screen.minRadius + screen.maxRadius + 1) / 2;
             bool passed = false;
@@ -256,7 +261,9 @@ std::vector<Candidate> findCandidates(const cv::Mat& smooth, const cv::Mat& half
                     hy >= half.rows - screen.maxRadius)
                     continue;
                 double mid = 0;
-                passed = ringContrast(half, hx, hy, rmid, o.minContrast, mid) > 0 && ringTest(half, hx, hy, screen) > 0;
+                passed = ringContrast(half, hx, hy, rmid, o.minContrast, mid) > 0 &&
+                         (ringContrast(half, hx, hy, screen.minRadius, o.minContrast, mid) > 0 ||
+                          ringContrast(half, hx, hy, screen.maxRadius, o.minContrast, mid) > 0);
             }
             if (!passed) continue;
         }

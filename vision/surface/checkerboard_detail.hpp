@@ -65,15 +65,17 @@ bool ringScreen(const cv::Mat& img, int x, int y, const CheckerboardOptions& opt
 
 // The local bright and dark envelopes of the image (the shading of the
 // surface, vignetting, daylight), over about one square of `spacing` px, at
-// reduced resolution and only around `region` (full-resolution px):
-// full-resolution pixel x sits at (x - offset) / scale - origin.x in them.
+// reduced resolution (`half`, or `quarter`, its pyrDown, for squares from
+// 24 px) and only around `region` (full-resolution px): full-resolution
+// pixel x sits at (x - offset) / scale - origin.x in them.
 struct Envelope {
     const cv::Mat* lo = nullptr;  // CV_32F
     const cv::Mat* hi = nullptr;  // CV_32F
     double scale = 1, offset = 0;
     cv::Point origin;
 };
-Envelope shadingEnvelope(const cv::Mat& half, double spacing, const cv::Rect2d& region, Workspace& ws);
+Envelope shadingEnvelope(const cv::Mat& half, const cv::Mat& quarter, double spacing, const cv::Rect2d& region,
+                         Workspace& ws);
 
 // Gradient-orthogonality refinement of `p` over a window of half-size
 // `half` px on `smooth` normalised by the envelope (the gradients of a

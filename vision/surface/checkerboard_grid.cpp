@@ -13,6 +13,7 @@
 #include <cmath>
 #include <deque>
 #include <map>
+#include <vector>
 #include <opencv2/imgproc.hpp>
 
 #include "vision/surface/checkerboard_detail.hpp"
@@ -54,12 +55,6 @@ bool sidesDiffer(const cv::Mat& smooth, const Candidate& a, const Candidate& b) 
     return true;
 }
 
-double median(std::vector<double> v) {
-    if (v.empty()) return 0;
-    std::nth_element(v.begin(), v.begin() + static_cast<ptrdiff_t>(v.size() / 2), v.end());
-    return v[v.size() / 2];
-}
-
 }  // namespace
 
 std::vector<std::pair<int, int>> gridEdges(const cv::Mat& smooth, const std::vector<Candidate>& candidates,
@@ -67,37 +62,71 @@ std::vector<std::pair<int, int>> gridEdges(const cv::Mat& smooth, const std::vec
     std::vector<std::pair<int, int>> out;
     if (candidates.size() < 4) return out;
     cv::Subdiv2D subdiv(cv::Rect(-2, -2, smooth.cols + 4, smooth.rows + 4));
-    std::map<std::pair<float, float>, int> index;
-    for (size_t i = 0; i < candidates.size(); ++i) {
-        const cv::Point2f p(static_cast<float>(candidates[i].p.x), static_cast<float>(candidates[i].p.y));
-        if (index.emplace(std::make_pair(p.x, p.y), static_cast<int>(i)).second) subdiv.insert(p);
-    }
+    // The edges come back as coordinates: each candidate's index is found
+    // by its (float) position, the first of those at one position (which
+    // alone is inserted), in a sorted list.
+    struct Key {
+        float x, y;
+        int index;
+        bool operator<(const Key& o) const { return x != o.x ? x < o.x : y != o.y ? y < o.y : index < o.index; }
+    };
+    std::vector<Key> index;
+    index.reserve(candidates.size());
+    for (size_t i = 0; i < candidates.size(); ++i)
+        index.push_back({static_cast<float>(candidates[i].p.x), static_cast<float>(candidates[i].p.y), static_cast<int>(i)});
+    std::sort(index.begin(), index.end());
+    for (size_t k = 0; k < index.size(); ++k)
+        if (k == 0 || index[k].x != index[k - 1].x || index[k].y != index[k - 1].y) {
+            const cv::Point2f p = candidates[static_cast<size_t>(index[k].index)].p;
+            subdiv.insert(p);
+        }
+    const auto find = [&](float x, float y) {
+        const auto it = std::lower_bound(index.begin(), index.end(), Key{x, y, INT_MIN});
+        return it != index.end() && it->x == x && it->y == y ? it->index : -1;
+    };
+    
     std::vector<cv::Vec4f> list;
     subdiv.getEdgeList(list);
     std::vector<std::pair<int, int>> edges;
     for (const auto& e : list) {
-        const auto a = index.find({e[0], e[1]}), b = index.find({e[2], e[3]});
-        if (a == index.end() || b == index.end()) continue;  // an edge to the triangulation's outer vertices
-        edges.emplace_back(std::min(a->second, b->second), std::max(a->second, b->second));
+        const int a = find(e[0], e[1]), b = find(e[2], e[3]);
+        if (a < 0 || b < 0) continue;  // an edge to the triangulation's outer vertices
+        edges.emplace_back(std::min(a, b), std::max(a, b));
     }
     std::sort(edges.begin(), edges.end());
     edges.erase(std::unique(edges.begin(), edges.end()), edges.end());
 
+    
     // Diagonals and edges across the background: alike on both sides.
     std::vector<std::pair<int, int>> sided;
     for (const auto& [a, b] : edges)
         if (sidesDiffer(smooth, candidates[static_cast<size_t>(a)], candidates[static_cast<size_t>(b)])) sided.emplace_back(a, b);
 
-    // Edges spanning several quads: long against both ends' median.
-    std::vector<std::vector<double>> lengths(candidates.size());
+    
+    // Edges spanning several quads: long against both ends' median. The
+    // lengths at each candidate lie in one array, candidate by candidate.
     const auto length = [&](int a, int b) { return cv::norm(candidates[static_cast<size_t>(a)].p - candidates[static_cast<size_t>(b)].p); };
+    std::vector<size_t> first(candidates.size() + 1, 0);
+    for (const auto& [a, b] : sided) {
+        ++first[static_cast<size_t>(a) + 1];
+        ++first[static_cast<size_t>(b) + 1];
+    }
+    for (size_t i = 0; i < candidates.size(); ++i) first[i + 1] += first[i];
+    std::vector<double> lengths(first.back());
+    std::vector<size_t> fill(first.begin(), first.end() - 1);
     for (const auto& [a, b] : sided) {
         const double l = length(a, b);
-        lengths[static_cast<size_t>(a)].push_back(l);
-        lengths[static_cast<size_t>(b)].push_back(l);
+        lengths[fill[static_cast<size_t>(a)]++] = l;
+        lengths[fill[static_cast<size_t>(b)]++] = l;
     }
-    std::vector<double> med(candidates.size());
-    for (size_t i = 0; i < candidates.size(); ++i) med[i] = median(lengths[i]);
+    std::vector<double> med(candidates.size(), 0.0);
+    for (size_t i = 0; i < candidates.size(); ++i)
+        if (first[i + 1] > first[i]) {
+            const auto begin = lengths.begin() + static_cast<ptrdiff_t>(first[i]), end = lengths.begin() + static_cast<ptrdiff_t>(first[i + 1]);
+            const auto at = begin + (end - begin) / 2;
+            std::nth_element(begin, at, end);
+            med[i] = *at;
+        }
     for (const auto& [a, b] : sided) {
         const double l = length(a, b);
         const double m = std::min(med[static_cast<size_t>(a)], med[static_cast<size_t>(b)]);

@@ -22,12 +22,12 @@ Workspace& threadWorkspace() {
     return ws;
 }
 
-Envelope shadingEnvelope(const cv::Mat& half, double spacing, const cv::Rect2d& region, Workspace& ws) {
+Envelope shadingEnvelope(const cv::Mat& half, const cv::Mat& quarter, double spacing, const cv::Rect2d& region,
+                         Workspace& ws) {
     const cv::Mat* src = &half;
     double scale = 2;
     if (spacing >= 24) {
-        cv::pyrDown(half, ws.quarter);
-        src = &ws.quarter;
+        src = &quarter;
         scale = 4;
     }
     const int k = std::max(3, static_cast<int>(std::lround(spacing / scale)) | 1);
@@ -43,10 +43,9 @@ Envelope shadingEnvelope(const cv::Mat& half, double spacing, const cv::Rect2d& 
     const cv::Mat kernel = cv::getStructuringElement(cv::MORPH_RECT, {k, k});
     cv::dilate(part, ws.hi8, kernel);
     cv::erode(part, ws.lo8, kernel);
-    ws.hi8.convertTo(ws.hi, CV_32F);
-    ws.lo8.convertTo(ws.lo, CV_32F);
-    cv::blur(ws.hi, ws.hi, {k, k});
-    cv::blur(ws.lo, ws.lo, {k, k});
+    // The box means straight from the 8-bit envelopes into floats.
+    cv::boxFilter(ws.hi8, ws.hi, CV_32F, {k, k});
+    cv::boxFilter(ws.lo8, ws.lo, CV_32F, {k, k});
     // pyrDown's pixel i covers full-resolution pixels scale*i .. scale*i + scale - 1.
     return Envelope{&ws.lo, &ws.hi, scale, 0.5 * (scale - 1), roi.empty() ? cv::Point(0, 0) : roi.tl()};
 }
