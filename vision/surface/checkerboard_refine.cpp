@@ -147,8 +147,15 @@ bool refineCorner(const cv::Mat& smooth, const Envelope& env, int half, cv::Poin
         // Sums in coordinates relative to the window's centre (cx, cy),
         // accumulated per column over the rows (element-wise, so the loop
         // vectorises), then over the columns.
-        std::array<float, 64> su{}, sb{}, sg{}, sbk{}, sgk{};  // uu, ug, gg, ug * k, gg * k per column
+        // (Only the window's n columns are cleared: this runs a few times
+        // per corner.)
+        std::array<float, 64> su, sb, sg, sbk, sgk;  // NOLINT: uu, ug, gg, ug * k, gg * k per column
         const int n = 2 * half + 1;
+        std::fill_n(su.begin(), n, 0.0f);
+        std::fill_n(sb.begin(), n, 0.0f);
+        std::fill_n(sg.begin(), n, 0.0f);
+        std::fill_n(sbk.begin(), n, 0.0f);
+        std::fill_n(sgk.begin(), n, 0.0f);
         for (int k = -half; k <= half; ++k) {
             const int v = cy + k - patch.cy + patch.size;
             const float* __restrict rx = patch.gx + v * patch.n + (cx - patch.cx + patch.size) - half;
