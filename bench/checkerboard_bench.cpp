@@ -194,7 +194,8 @@ void BM_CheckerboardSideBySide(benchmark::State& state) {
         for (const auto& t : ms[static_cast<size_t>(d)]) perImage[d].push_back(median(t));
         state.counters[std::string(kNames[d]) + "_ms"] = median(perImage[d]);
         state.counters[std::string(kNames[d]) + "_found"] = found[d];
-        if (errCount[d])
+        // (On the photographs classic is the reference itself.)
+        if (errCount[d] && (d != kClassic || images.front().truthIsSim))
             state.counters[std::string(kNames[d]) + "_err"] =
                 d == kOurs && images.front().truthIsSim ? std::sqrt(errSum[d] / errCount[d]) : errSum[d] / errCount[d];
     }
