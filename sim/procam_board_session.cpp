@@ -29,7 +29,8 @@ Rig procamSessionRig(int cameraWidth, int cameraHeight, double noiseSigma, uint6
 }
 
 std::vector<cv::Mat> renderStillPose(const Rig& rig, const ProCamBoardSession& session, HeldTarget target, size_t i,
-                                     const std::vector<cv::Mat>& patterns, uint64_t seed) {
+                                     const std::vector<cv::Mat>& patterns, uint64_t seed,
+                                     const PoseHolding& holding) {
     const Pose wall = cardSessionWall();
     const Pose c = cardInCamera(session.card, rig.pair(), i);
     WallLook look = rig.look();
@@ -44,11 +45,22 @@ std::vector<cv::Mat> renderStillPose(const Rig& rig, const ProCamBoardSession& s
         look.cardChecker = {0, 0};
         look.cardSquare = 0;
     }
+    if (holding.tremor) {
+        // The one placement, held for good, with the hand's tremor on it.
+        CardSession held = session.card;
+        held.placements = {session.card.placements.at(i)};
+        held.holdSeconds = 1e6;
+        look.cardMotion = cardMotion(held, rig.pair(), seed + i);
+    }
     const Rig posed = rig.withLook(look);
     std::vector<cv::Mat> frames;
     frames.reserve(patterns.size());
-    for (size_t f = 0; f < patterns.size(); ++f)
-        frames.push_back(posed.render(patterns[f], wall, detail::mixSeed(seed * 0x9e3779b97f4a7c15ULL + i * 1000 + f)));
+    for (size_t f = 0; f < patterns.size(); ++f) {
+        Shot shot;
+        shot.time = static_cast<double>(f) * holding.frameSeconds;
+        shot.pose = wall;
+        frames.push_back(posed.render(patterns[f], shot, detail::mixSeed(seed * 0x9e3779b97f4a7c15ULL + i * 1000 + f)));
+    }
     return frames;
 }
 

@@ -34,11 +34,21 @@ Rig procamSessionRig(int cameraWidth, int cameraHeight, double noiseSigma, uint6
 
 enum class HeldTarget { PlainCard, PrintedBoard };
 
-// The camera's frames of `patterns` with the target still at placement `i`
-// (no tremor: the Gray code needs the board at rest for its sequence);
-// each frame's noise from its own seed.
+// How the target is held while a pose's sequence plays: at rest (on a
+// stand, leaning on something), or by hand with the session's tremor
+// (0.25 mm, 0.03 degrees at 7-12 Hz), frame f taken at f * frameSeconds
+// (the daemon shows each pattern for settle_frames + 1 frames: 0.1 s at 30
+// fps with the default 2).
+struct PoseHolding {
+    bool tremor = false;
+    double frameSeconds = 0.1;
+};
+
+// The camera's frames of `patterns` with the target at placement `i`; each
+// frame's noise from its own seed.
 std::vector<cv::Mat> renderStillPose(const Rig& rig, const ProCamBoardSession& session, HeldTarget target, size_t i,
-                                     const std::vector<cv::Mat>& patterns, uint64_t seed);
+                                     const std::vector<cv::Mat>& patterns, uint64_t seed,
+                                     const PoseHolding& holding = {});
 
 struct PairError {
     double backProjectionMeanPx = 0;   // random projector pixels at 0.8-3 m, through the result's G

@@ -1,9 +1,11 @@
 // keystone-tool compare-procam [--camera WxH] [--poses N] [--noise SIGMA]
-// [--seed S] [--record DIR] [--json]: the projector-camera calibration's two
+// [--seed S] [--board COLSxROWS --square M] [--tremor] [--record DIR] [--json]: the projector-camera calibration's two
 // methods on the same simulated poses (sim/procam_board_session.hpp): seed
 // 000's crosses on a plain card and the Gray code over a printed board,
 // the same rig, placements, noise and blur, each solved as the daemon and
 // calibrate-procam solve it, and each result against the rig's truth.
+// --tremor: the target held by hand through each pose's sequence (the
+// session's tremor, each pattern shown for 0.1 s) instead of at rest.
 // --record writes both sessions as calibrate-procam reads them
 // (DIR/crosses, DIR/graycode).
 #include <chrono>
@@ -55,6 +57,8 @@ int runCompareProcam(int argc, char** argv) {
     uint64_t seed = 1;
     std::string record;
     bool json = false;
+    sim::ProCamBoardSession session;
+    sim::PoseHolding holding;
     for (int i = 1; i < argc; ++i) {
         const std::string a = argv[i];
         const auto value = [&]() -> std::string {
@@ -72,6 +76,17 @@ int runCompareProcam(int argc, char** argv) {
             if (!(noise >= 0)) throw std::invalid_argument("--noise must be >= 0");
         } else if (a == "--seed") {
             seed = std::stoull(value());
+        } else if (a == "--board") {
+            const std::string v = value();
+            if (std::sscanf(v.c_str(), "%dx%d", &session.board.inner.width, &session.board.inner.height) != 2 ||
+                session.board.inner.width < 3 || session.board.inner.height < 3)
+                throw std::invalid_argument("--board must be COLSxROWS, at least 3x3, not '" + v + "'");
+        } else if (a == "--square") {
+            session.board.squareMetres = std::stod(value());
+            if (!(session.board.squareMetres > 0.005 && session.board.squareMetres < 0.5))
+                throw std::invalid_argument("--square must be 0.005 .. 0.5 metres");
+        } else if (a == "--tremor") {
+            holding.tremor = true;
         } else if (a == "--record") {
             record = value();
         } else if (a == "--json") {
@@ -80,7 +95,6 @@ int runCompareProcam(int argc, char** argv) {
             throw std::invalid_argument("unknown argument '" + a + "'");
         }
     }
-    const sim::ProCamBoardSession session;
     if (poses < 3 || poses > static_cast<int>(session.card.placements.size()))
         throw std::invalid_argument("--poses must be 3 .. " + std::to_string(session.card.placements.size()));
     const sim::Rig rig = sim::procamSessionRig(width, height, noise, seed);
@@ -104,7 +118,7 @@ int runCompareProcam(int argc, char** argv) {
         for (int p = 0; p < poses; ++p) {
             auto t0 = std::chrono::steady_clock::now();
             const auto frames = sim::renderStillPose(rig, session, sim::HeldTarget::PlainCard, static_cast<size_t>(p),
-                                                     patterns, seed);
+                                                     patterns, seed, holding);
             r.renderSeconds += since(t0);
             if (!crossesDir.empty()) recordFrames(crossesDir, p, frames);
             t0 = std::chrono::steady_clock::now();
@@ -141,7 +155,7 @@ int runCompareProcam(int argc, char** argv) {
         for (int p = 0; p < poses; ++p) {
             auto t0 = std::chrono::steady_clock::now();
             const auto frames = sim::renderStillPose(rig, session, sim::HeldTarget::PrintedBoard,
-                                                     static_cast<size_t>(p), patterns, seed);
+                                                     static_cast<size_t>(p), patterns, seed, holding);
             r.renderSeconds += since(t0);
             if (!grayDir.empty()) recordFrames(grayDir, p, frames);
             t0 = std::chrono::steady_clock::now();
@@ -189,8 +203,9 @@ int runCompareProcam(int argc, char** argv) {
         std::printf("%s\n", out.dump().c_str());
         return 0;
     }
-    std::printf("camera %dx%d, %d poses, noise %.1f, seed %llu\n", width, height, poses, noise,
-                static_cast<unsigned long long>(seed));
+    std::printf("camera %dx%d, %d poses, noise %.1f, seed %llu, board %dx%d of %.3f m, %s\n", width, height, poses,
+                noise, static_cast<unsigned long long>(seed), session.board.inner.width, session.board.inner.height,
+                session.board.squareMetres, holding.tremor ? "held by hand" : "at rest");
     std::printf("| method | poses | frames a pose | points | held-out mean / max | truth: back-projection mean / "
                 "worst | R error | t error | detect | solve |\n|---|---|---|---|---|---|---|---|---|---|\n");
     for (const MethodRun& r : runs) {

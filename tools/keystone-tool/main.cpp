@@ -22,7 +22,7 @@ const Command kCommands[] = {
     {"detect-checkerboard", keystone::tool::runDetectCheckerboard, "detect-checkerboard IMAGE --inner COLSxROWS [--json] [--draw OUT.png]"},
     {"calibrate-camera", keystone::tool::runCalibrateCamera, "calibrate-camera IMAGE... --inner COLSxROWS --square METRES --out FILE.yml [--json]"},
     {"calibrate-procam", keystone::tool::runCalibrateProcam, "calibrate-procam --captures DIR --out FILE.yml [--method crosses|graycode] [--json]: solve a recorded calibrate projector session"},
-    {"compare-procam", keystone::tool::runCompareProcam, "compare-procam [--camera WxH] [--poses N] [--noise SIGMA] [--seed S] [--record DIR] [--json]: the two projector calibrations on the same simulated poses"},
+    {"compare-procam", keystone::tool::runCompareProcam, "compare-procam [--camera WxH] [--poses N] [--noise SIGMA] [--seed S] [--board COLSxROWS --square M] [--tremor] [--record DIR] [--json]: the two projector calibrations on the same simulated poses"},
     {"warp", keystone::tool::runWarp, "warp --in IMG (--homography h0,...,h8 --size WxH | --map MAP.yml) [--renderer gl|cpu] (--out OUT.png | --bench N [--json])"},
     {"fit-surface", keystone::tool::runFitSurface, "fit-surface --capture IMG --inner COLSxROWS --proj-corners FILE.json --projector WxH --content WxH --out MAP.yml [--draw OUT.png]"},
     {"surface-sheet", keystone::tool::runSurfaceSheet, "surface-sheet --before OUT.png --after OUT.png --pair OUT0.png,OUT1.png [--pair-map MAP.yml] [--out DIR]: the surface demo's contact sheet"},
