@@ -76,14 +76,35 @@ renderer's warp to an image.
 	keys kept. *--json* prints {"rms_px", "camera_matrix",
 	"camera_distortion", "images_used", "images_rejected"}.
 
-*calibrate-procam* *--captures* _DIR_ *--out* _FILE.yml_ [*--json*]
+*calibrate-procam* *--captures* _DIR_ *--out* _FILE.yml_ [*--method* crosses|graycode] [*--json*]
 	Solve again, offline, a projector-camera calibration session that
 	*keystonectl calibrate projector --record* _DIR_ recorded (_DIR_/procam.yml:
 	the card, the cross grid, the camera's keys; _DIR_/pose_PP_FF.png: each
 	pose's frames), as the daemon solves it, and write the pair to
-	_FILE.yml_ atomically. *--json* prints {"poses", "points", "outliers",
-	"held_out", "held_out_mean_px", "held_out_max_px", "fit_rms_camera_px",
-	"projector_matrix", "R", "t"}.
+	_FILE.yml_ atomically. A Gray code session over a printed board
+	(_DIR_/procam.yml with *method: graycode*, the board, the code and the
+	camera's keys; *compare-procam --record* writes one) is solved by the
+	structured-light method: each corner carried into the projector by a
+	local homography, *calibrateCamera* and *stereoCalibrate*, a joint
+	refinement. *--method*, when given, must be the method the session
+	recorded. *--json* prints {"method", "poses", "points", "held_out",
+	"held_out_mean_px", "held_out_max_px", "projector_matrix", "R", "t"}
+	and "outliers", "fit_rms_camera_px" (crosses) or "fit_rms_px" (Gray
+	code).
+
+*compare-procam* [*--camera* _WxH_] [*--poses* _N_] [*--noise* _SIGMA_] [*--seed* _S_] [*--board* _COLSxROWS_ *--square* _M_] [*--tremor*] [*--record* _DIR_] [*--json*]
+	The projector-camera calibration's two methods on the same simulated
+	poses: the rig of the *card* scenario, the first _N_ (3-12, default
+	12) of its card placements, a plain card with seed 000's crosses and a
+	printed board (default 9x6 inner corners of 0.04 m) with the Gray code,
+	the same sensor noise (_SIGMA_ grey levels, default 2), blur and
+	defocus; each solved as *calibrate-procam* solves it and compared with
+	the rig's truth (back-projection of 2000 projector pixels at 0.8-3 m,
+	R and t errors). The target is at rest while a pose's patterns play;
+	*--tremor* holds it by hand (the session's tremor, each pattern shown
+	for 0.1 s). *--record* _DIR_ writes both sessions (_DIR_/crosses,
+	_DIR_/graycode) as *calibrate-procam* reads them. Prints a table, or
+	with *--json* one object per method.
 
 *demo* [*--out* _DIR_] [*--scenario* _NAME_] [*--frames* _N_]
 	Run the daemon's pipeline in a closed loop on the simulated rig and

@@ -11,7 +11,10 @@
 #include <cstdio>
 
 #include "sim/procam_board_session.hpp"
+#include "vision/calibration.hpp"
 #include "vision/graycode.hpp"
+#include "vision/graycode_captures.hpp"
+#include "vision/procam_captures.hpp"
 #include "vision/graycode_solve.hpp"
 
 namespace kv = keystone::vision;
@@ -47,6 +50,32 @@ TEST(GrayCode, RefusesAWrongFrameCount) {
     auto patterns = kv::grayCodePatterns(o);
     patterns.pop_back();
     EXPECT_THROW(kv::decodeGrayCode(patterns, o), std::invalid_argument);
+}
+
+TEST(GrayCodeRecording, RoundTripsAndSaysItsMethod) {
+    kv::GrayCodeRecording r;
+    r.camera = ks::procamSessionRig(320, 240, 2.0, 1).pair().camera;
+    r.board = {{7, 5}, 0.055};
+    r.code.periodPx = 32;
+    r.code.phaseSteps = 5;
+    r.poses = 9;
+    const std::string text = kv::serializeGrayCodeRecording(r);
+    EXPECT_EQ(kv::recordedMethod(text, "procam.yml"), "graycode");
+    const kv::GrayCodeRecording back = kv::parseGrayCodeRecording(text, "procam.yml");
+    EXPECT_EQ(back.board.inner, r.board.inner);
+    EXPECT_DOUBLE_EQ(back.board.squareMetres, 0.055);
+    EXPECT_EQ(back.code.periodPx, 32);
+    EXPECT_EQ(back.code.phaseSteps, 5);
+    EXPECT_EQ(back.code.frameCount(), r.code.frameCount());
+    EXPECT_EQ(back.poses, 9);
+    EXPECT_LT((back.camera.K - r.camera.K).norm(), 1e-9);
+    // A crosses recording names no method.
+    kv::ProCamRecording crosses;
+    crosses.camera = r.camera;
+    crosses.cardSize = {0.4, 0.3};
+    const std::string c = kv::serializeProCamRecording(crosses);
+    EXPECT_EQ(kv::recordedMethod(c, "procam.yml"), "crosses");
+    EXPECT_THROW(kv::parseGrayCodeRecording(c, "procam.yml"), kv::CalibrationError);
 }
 
 struct Session {
