@@ -128,6 +128,8 @@ private:
     std::optional<nlohmann::json> surfaceCommand(const Request& request, RequestContext& context);
     std::optional<nlohmann::json> calibrateSurface(const Request& request, RequestContext& context);
     void surfaceCalibrationFailed(uint64_t client, const std::string& why);
+    // `calibrate abort` while a surface calibration runs.
+    nlohmann::json abortSurfaceCalibration();
     std::optional<SurfaceMap> loadOneSurfaceMap(const std::string& path);
     void openSecondOutput(cv::Size projector);
     void showSecondOutput(const cv::Mat& content, uint64_t contentVersion);

@@ -62,7 +62,8 @@ nlohmann::json procamSolutionJson(const vision::ProCamSolution& s) {
 
 std::optional<nlohmann::json> Daemon::calibrateLive(const Request& request, RequestContext& context) {
     if (request.calibrate == "abort") {
-        if (!live_) return errorReply(errc::kFailed, "no live calibration is running");
+        if (!live_ && surface_.pattern) return abortSurfaceCalibration();
+        if (!live_) return errorReply(errc::kFailed, "no calibration is running");
         if (live_->solving)
             return errorReply(errc::kFailed, "the " + live_->what + " calibration is being solved; it ends shortly");
         const std::string what = live_->what;

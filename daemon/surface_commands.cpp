@@ -275,12 +275,13 @@ std::optional<nlohmann::json> Daemon::calibrateSurface(const Request& request, R
     if (c.projectors > 1 && !surface_.second)
         return errorReply(errc::kFailed, "the second projector's output could not be opened");
     if (surface_.dark.size() != projector) surface_.dark = cv::Mat::zeros(projector, CV_8UC3);
+    if (worker_->pending() >= worker_->capacity())
+        return errorReply(errc::kBusy, "the daemon's file worker is full; try again shortly");
     surface_.pattern = c.pattern;
     surface_.lit = 0;
-    if (worker_->pending() >= worker_->capacity()) {
-        surface_.pattern.reset();
-        return errorReply(errc::kBusy, "the daemon's file worker is full; try again shortly");
-    }
+    ++surface_.calibration;
+    surface_.client = context.client;
+    surface_.storing = false;
     if (c.triangulate) surfaceBoardCapture(std::move(c), context.client);
     else surfaceCapture(std::move(c), {}, context.client);
     setState(paused_ ? State::Paused : State::Surface);
@@ -297,9 +298,12 @@ void Daemon::surfaceCapture(SurfaceCalibration c, std::vector<SurfaceDetected> d
     if (c.projectors > 1) event["output"] = c.lit;
     server_->broadcast(event);
 
-    auto detect = [this, c, done, client]() -> Worker::Completion {
+    auto detect = [this, c, done, client, id = surface_.calibration]() -> Worker::Completion {
         SurfaceDetected d = captureAndDetect(c);
-        return [this, c, done, d, client]() mutable { surfaceDetected(std::move(c), std::move(done), std::move(d), client); };
+        return [this, c, done, d, client, id]() mutable {
+            if (id != surface_.calibration || !surface_.pattern) return;  // aborted meanwhile
+            surfaceDetected(std::move(c), std::move(done), std::move(d), client);
+        };
     };
     // The first job was checked for room by the command; the later ones
     // belong to a calibration already under way.
@@ -325,9 +329,11 @@ void Daemon::surfaceDetected(SurfaceCalibration c, std::vector<SurfaceDetected> 
         surfaceCapture(std::move(c), std::move(done), client);
         return;
     }
+    surface_.storing = true;
     auto fit = [this, c, done, client]() -> Worker::Completion {
         const SurfaceStored s = fitAndStore(c, done);
         return [this, s, done, client] {
+            surface_.storing = false;
             if (!s.error.empty()) {
                 surfaceCalibrationFailed(client, s.error);
                 return;
@@ -358,6 +364,26 @@ void Daemon::surfaceDetected(SurfaceCalibration c, std::vector<SurfaceDetected> 
     };
     // One calibration at a time: its later jobs may pass the bound.
     worker_->post(std::move(fit), /*reserved=*/true);
+}
+
+nlohmann::json Daemon::abortSurfaceCalibration() {
+    if (surface_.storing)
+        return errorReply(errc::kFailed, "the surface calibration's map is being fitted and stored; it ends shortly");
+    const uint64_t waiting = surface_.client;
+    // Whatever its jobs on the worker still bring back is dropped (the
+    // capture and the detection store nothing), and a triangulated one no
+    // longer waits for the board camera.
+    ++surface_.calibration;
+    surface_.board.reset();
+    if (surface_.boardTimer) surface_.boardTimer.disable();
+    surface_.pattern.reset();
+    surface_.lit = 0;
+    if (!surface_.mode) setState(paused_ ? State::Paused : State::Searching);
+    logLine("calibrate surface: aborted");
+    server_->broadcast(stageEvent("aborted"));
+    server_->reply(waiting, errorReply(errc::kFailed, std::string("calibrate surface: aborted; ") +
+                                                          (surface_.map ? "the previous map is kept" : "no map stored")));
+    return okReply({{"aborted", "surface"}});
 }
 
 void Daemon::surfaceCalibrationFailed(uint64_t client, const std::string& why) {

@@ -59,6 +59,13 @@ struct SurfaceState {
     // projector shows it (the other shows black).
     std::shared_ptr<const vision::surface::CheckerboardPattern> pattern;
     int lit = 0;
+    // The running calibration: its number (a worker job's completion for
+    // another, aborted one is dropped), the client waiting for its reply,
+    // and whether its fit is being stored (too late to abort: the map may
+    // be written already).
+    uint64_t calibration = 0;
+    uint64_t client = 0;
+    bool storing = false;
     uint64_t nextVersion = 1;
     // [surface] projectors = 2: the second projector's output and map. With
     // two projectors surface mode needs both maps, made by one calibration.

@@ -177,8 +177,14 @@ user to it to let them control the daemon.
 	*keystone-tool calibrate-camera*.
 
 *calibrate abort*
-	Stop a running live calibration; the calibration in use and its file
-	are kept.
+	Stop a running live calibration (*calibrate projector*, *calibrate
+	camera*) or surface calibration (*calibrate surface*, while it waits
+	for the photograph, the viewer camera or the board camera's frame, or
+	detects the board); the calibration in use and its file, or the
+	surface map in use and its file, are kept, and the waiting *calibrate*
+	command ends with an error that says it was aborted. Refused while a
+	projector session is being solved or a surface map is being fitted
+	and stored (a moment).
 
 *calibrate refine*
 	Re-estimate R and t of the projector-camera pair from the tracked
