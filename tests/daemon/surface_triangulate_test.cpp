@@ -145,9 +145,11 @@ TEST(DaemonSurfaceTriangulated, MapIsRightFromTheVirtualViewerAndSurvivesABadCal
     const sim::Scenario scene = sim::makeScenario("screen", o);
     const Score score = scoreFromTheViewer(stored, scene);
     std::printf("triangulated through the daemon: %d pixels, %.3f px RMS, %.3f px worst from the virtual viewer; "
-                "fit %.3f px RMS at the corners, rays %.2f mm apart RMS; rectangle %s, extended %.1f projector px\n",
+                "fit %.3f px RMS at the corners, rays %.2f mm apart RMS; rectangle %s, extended %.1f projector px (ring "
+                "%.3f px RMS%s%s)\n",
                 score.pixels, score.rms, score.worst, r.value("rms_camera_px", 0.0), r.value("rms_gap_mm", 0.0),
-                r["target_rect"].dump().c_str(), r.value("extended_px", 0.0));
+                r["target_rect"].dump().c_str(), r.value("extended_px", 0.0), r.value("ring_rms_camera_px", 0.0),
+                r.contains("not_extended") ? ": " : "", r.value("not_extended", "").c_str());
     EXPECT_GT(score.pixels, 854 * 480 / 9 / 4);
     EXPECT_LT(score.rms, 1.0);
     // The viewer stands on the screen's axis: it looks along the wall's
