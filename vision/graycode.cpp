@@ -85,39 +85,46 @@ AxisResult decodeAxis(const GrayCodeOptions& o, int extent, const std::vector<cv
     AxisResult r{cv::Mat(rows, cols, CV_32F, cv::Scalar(std::numeric_limits<float>::quiet_NaN())),
                  cv::Mat::zeros(rows, cols, CV_32F)};
     const double exponent = 2 * (o.gamma - 1) / o.gamma;
-    for (int y = 0; y < rows; ++y)
+    std::vector<const float*> bitRows(2 * static_cast<size_t>(bits)), phaseRows(static_cast<size_t>(n));
+    for (int y = 0; y < rows; ++y) {
+        for (size_t i = 0; i < bitRows.size(); ++i) bitRows[i] = grey[first + i].ptr<float>(y);
+        for (size_t k = 0; k < phaseRows.size(); ++k) phaseRows[k] = linear[phase0 + k].ptr<float>(y);
+        const float* white = linear[0].ptr<float>(y);
+        const float* black = linear[1].ptr<float>(y);
+        const uchar* ok = valid.ptr<uchar>(y);
+        float* coordRow = r.coord.ptr<float>(y);
+        float* weightRow = r.weight.ptr<float>(y);
         for (int x = 0; x < cols; ++x) {
-            if (!valid.at<uchar>(y, x)) continue;
+            if (!ok[x]) continue;
             int g = 0;
-            for (int b = 0; b < bits; ++b) {
-                const size_t i = first + 2 * static_cast<size_t>(b);
-                g = (g << 1) | (grey[i].at<float>(y, x) > grey[i + 1].at<float>(y, x) ? 1 : 0);
-            }
+            for (size_t b = 0; b < static_cast<size_t>(bits); ++b)
+                g = (g << 1) | (bitRows[2 * b][x] > bitRows[2 * b + 1][x] ? 1 : 0);
             int stripe = 0;  // Gray to binary
             for (int v = g; v; v >>= 1) stripe ^= v;
             double sc = 0, ss = 0, mean = 0;
-            for (int k = 0; k < n; ++k) {
-                const double v = linear[phase0 + static_cast<size_t>(k)].at<float>(y, x);
-                sc += v * c[static_cast<size_t>(k)];
-                ss += v * s[static_cast<size_t>(k)];
+            for (size_t k = 0; k < static_cast<size_t>(n); ++k) {
+                const double v = phaseRows[k][x];
+                sc += v * c[k];
+                ss += v * s[k];
                 mean += v;
             }
             mean /= n;
             const double modulation = 2.0 / n * std::hypot(sc, ss);
-            const double range = linear[0].at<float>(y, x) - linear[1].at<float>(y, x);
+            const double range = white[x] - black[x];
             if (!(range > 0) || modulation < d.minModulation * range) continue;
             double phase = std::atan2(ss, sc) / (2 * std::numbers::pi) * o.periodPx;
             if (phase < 0) phase += o.periodPx;
             const double centre = stripe * half + 0.5 * (half - 1);
             const double coord = phase + o.periodPx * std::round((centre - phase) / o.periodPx);
             if (coord < -0.5 || coord > extent - 0.5) continue;
-            r.coord.at<float>(y, x) = static_cast<float>(coord);
+            coordRow[x] = static_cast<float>(coord);
             // Sensor noise of sigma in 8-bit values is gamma * l^((gamma - 1) / gamma)
             // * sigma / 255 in linear light; the phase's error is that over the
             // modulation.
-            r.weight.at<float>(y, x) =
+            weightRow[x] =
                 static_cast<float>(modulation * modulation / std::max(1e-6, std::pow(std::max(mean, 1e-6), exponent)));
         }
+    }
     return r;
 }
 
