@@ -120,13 +120,14 @@ double threadCpuMs() {
     return 1e3 * static_cast<double>(ts.tv_sec) + 1e-6 * static_cast<double>(ts.tv_nsec);
 }
 
-// The three detectors side by side: each iteration runs all three on every
-// image of the set, image by image, in an order that rotates from one
-// iteration to the next (so none always runs first, on a cold cache, or
-// always right after another's allocations). Each detection is timed by
-// this thread's CPU time. Interleaved, a change in the machine's load
-// during the run falls on the three alike, instead of on whichever detector
-// ran its whole set then.
+// The three detectors side by side: each iteration runs ours and classic
+// (and SB, in the first iteration only: at some 50-100 ms per image it
+// would take most of the run) on every image of the set, image by image, in
+// an order that rotates from one iteration to the next (so none always runs
+// first, on a cold cache, or always right after another's allocations).
+// Each detection is timed by this thread's CPU time. Interleaved, a change
+// in the machine's load during the run falls on the detectors alike,
+// instead of on whichever detector ran its whole set then.
 //
 // Counters: per detector the median over the images of each image's
 // median time (ms), found and error (first iteration); the ratio of our
@@ -160,6 +161,7 @@ void BM_CheckerboardSideBySide(benchmark::State& state) {
             const Image& im = images[i];
             for (int k = 0; k < kDetectors; ++k) {
                 const int which = (k + iteration + static_cast<int>(i)) % kDetectors;
+                if (which == kSb && iteration > 0) continue;
                 std::vector<cv::Point2d> corners;
                 bool ok = false;
                 const double t0 = threadCpuMs();
@@ -229,8 +231,8 @@ void BM_CheckerboardOurs28x21(benchmark::State& state) {
 }  // namespace
 
 // Argument: 0 = simulated hard cases, 1 = OpenCV's sample photographs.
-// The simulated set costs classic some 15 s per iteration (its searches on
-// `folds`), the photographs about 1.3 s (mostly SB's).
-BENCHMARK(BM_CheckerboardSideBySide)->Arg(0)->Unit(benchmark::kMillisecond)->Iterations(3);
+// An iteration of the simulated set costs classic some 15 s (its searches
+// on `folds`), one of the photographs about 0.2 s (SB's first 2.5 s).
+BENCHMARK(BM_CheckerboardSideBySide)->Arg(0)->Unit(benchmark::kMillisecond)->Iterations(2);
 BENCHMARK(BM_CheckerboardSideBySide)->Arg(1)->Unit(benchmark::kMillisecond)->Iterations(15);
 BENCHMARK(BM_CheckerboardOurs28x21)->Unit(benchmark::kMillisecond)->MeasureProcessCPUTime();
