@@ -81,9 +81,12 @@ INSTANTIATE_TEST_SUITE_P(
         // The camera turned: the frame's left side off its view all along,
         // found from three sides (vision/planar/partial_frame.hpp).
         GateCase{"side_off_view", "hold", "turn=-14", 24},
+        // NV12 4:2:0 with a filmic curve: the edges located in the luma,
+        // which the refinement chooses since its points fit straighter there
+        // (RefineConfig::compareEvery).
+        GateCase{"nv12", "hold", "chroma=nv12,tone=filmic", 24},
         // Not here: the dlp_short preset, which the default refinement does
         // not lock on every frame (README).
-        GateCase{"Short_nv12", "hold", "chroma=nv12,tone=filmic", 24, {0.98, 0.2, 0.7, 0.9}},
         GateCase{"Short_combined", "hold", "picam,frame_px=3,ambient=2,poster,green_content,wall=brick", 24,
                  {0.0, 0.3, 0.5, 1.5}}),
     [](const ::testing::TestParamInfo<GateCase>& param) { return std::string(param.param.name); });

@@ -68,11 +68,17 @@ TEST(WrongLock, TheNarrowSearchAloneHoldsTheLock) {
 }
 
 // Without either guard the hand takes the side: the sequence is one that
-// tests them.
+// tests them. The edges are located in the green excess here, as they were
+// when the guards were made: located in the luma (which the refinement now
+// chooses for this camera's 4:2:0 chroma, RefineConfig::compareEvery) the
+// hand's band does not take the side within these 30 frames. The check for
+// a frame on two surfaces (vision/planar/broken_frame.hpp) is off too.
 TEST(WrongLock, WithoutTheGuardsTheHandTakesASide) {
     const PanRun run = runPan(30, [](kv::TrackerConfig* c) {
         c->refine.trackSearchPx = c->refine.searchPx;
         c->maxJumpPx = 1e9;
+        c->refine.compareEvery = 0;
+        c->brokenFrame.enabled = false;
     });
     EXPECT_GT(run.wrong, 0);
 }

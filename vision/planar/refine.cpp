@@ -214,7 +214,7 @@ int EdgeRefiner::observe(const cv::Mat& bgr, const PlaneState& state, double sea
         int best = steepest();
         if (best < 0) continue;
         const int reach = static_cast<int>(plateau / kStep);
-        if (lumaEdges_) {
+        if (forceLuma_ >= 0 ? forceLuma_ == 1 : lumaEdges_ || lumaStraighter_) {
             // Chroma subsampled: the green excess is as blurred as the
             // chroma, the luma is not. Across the edge only the projector's
             // green changes, so Y' = 0.299 R' + 0.114 B' (the wall's, taken
@@ -471,13 +471,42 @@ RefineResult EdgeRefiner::refine(const cv::Mat& bgr, const PlaneState& initial) 
 }
 
 RefineResult EdgeRefiner::refine(const cv::Mat& bgr, const PlaneState& initial, double searchPx) {
+    // A camera that subsamples its chroma (NV12, YUYV) blurs the green
+    // excess over its chroma blocks, and the halfway point of each edge then
+    // moves with the edge's phase against the block grid: the points scatter
+    // by tenths of a pixel about their side, much as the luma-located ones
+    // do not. Without subsampling the green excess is the better signal (it
+    // takes out the wall's albedo point by point). Which one the camera
+    // needs shows in the fit itself: every `compareEvery`-th call the frame
+    // is refined both ways and the residuals' ratio, followed over calls,
+    // chooses (the chroma leak alone does not show 4:2:0 chroma: the band's
+    // interior keeps its own).
+    const bool compare = config_.compareEvery > 0 && calls_++ % config_.compareEvery == 0;
+    const bool luma = lumaEdges_ || lumaStraighter_;
+    double otherRms = 0;
+    if (compare) {
+        forceLuma_ = luma ? 0 : 1;
+        const RefineResult other = refineOnce(bgr, initial, searchPx, false);
+        otherRms = other.ok && other.inliers >= 12 ? other.rmsPx : 0;
+        forceLuma_ = -1;
+    }
+    RefineResult result = refineOnce(bgr, initial, searchPx, true);
+    if (compare && otherRms > 0 && result.ok && result.rmsPx > 0) {
+        const double lumaOverGreen = luma ? result.rmsPx / otherRms : otherRms / result.rmsPx;
+        lumaPreference_ += 0.3 * (std::log(lumaOverGreen) - lumaPreference_);
+        lumaStraighter_ = lumaPreference_ < (lumaStraighter_ ? -config_.lumaStraighterOff : -config_.lumaStraighterOn);
+    }
+    return result;
+}
+
+RefineResult EdgeRefiner::refineOnce(const cv::Mat& bgr, const PlaneState& initial, double searchPx, bool primary) {
     RefineResult result;
     result.state = initial;
     PlaneState s = initial;
     const bool haveFirst = observe(bgr, s, std::min(searchPx, config_.searchPx)) >= 12;
     // The chroma leak is the camera's: followed over frames, it says whether
     // the next frames' edges are located in the luma.
-    if (haveFirst) {
+    if (haveFirst && primary) {
         chromaLeakFilter_ += 0.3 * (lastChromaLeak_ - chromaLeakFilter_);
         lumaEdges_ = std::abs(chromaLeakFilter_) > config_.lumaEdgeLeak;
     }

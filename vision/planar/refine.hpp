@@ -62,6 +62,13 @@ struct RefineConfig {
     // Above this leak (followed over frames) the wide band's edges are
     // located in the luma, which chroma subsampling leaves sharp.
     double lumaEdgeLeak = 0.03;
+    // Every this many calls the frame is also refined with its edges located
+    // the other way (green excess or luma), and the way whose points fit
+    // with the smaller rms, followed over calls (log of the ratio), is taken:
+    // luma from below -lumaStraighterOn, back to the green excess above
+    // -lumaStraighterOff. 0: never (the chroma leak alone decides).
+    int compareEvery = 8;
+    double lumaStraighterOn = 0.15, lumaStraighterOff = 0.05;
     double maxPlateauVariation = 0.3;  // of the step, on either side of the edge
     double gamma = 2.2;          // camera transfer curve
     double huberPx = 0.4;
@@ -120,6 +127,9 @@ private:
     // Finds the edge along the predicted sides; returns the number found.
     void countGaps(RefineResult* result) const;
     int observe(const cv::Mat& bgr, const PlaneState& state, double searchPx);
+    // One refinement in the chosen (or forced) way; `primary`: the call's
+    // own, which also follows the chroma leak.
+    RefineResult refineOnce(const cv::Mat& bgr, const PlaneState& initial, double searchPx, bool primary);
     bool fit(PlaneState* state, int iterations);
     // The observation's line in undistorted camera pixels for a state.
     void imageLines(const PlaneState& s, std::array<Eigen::Vector3d, 8>* lines) const;
@@ -163,6 +173,14 @@ private:
     // in the luma (chroma subsampled).
     double chromaLeakFilter_ = 0;
     bool lumaEdges_ = false;
+    // The comparison of the two ways (RefineConfig::compareEvery): calls so
+    // far, the followed log rms ratio (luma over green excess), whether luma
+    // is the straighter, and the way the next observe() is made to use
+    // (-1: the chosen one, 0 green excess, 1 luma).
+    unsigned calls_ = 0;
+    double lumaPreference_ = 0;
+    bool lumaStraighter_ = false;
+    int forceLuma_ = -1;
     static constexpr int kFine = 1024;
     float linearFine_[kFine + 1];
     std::vector<double> residual_, absResidual_, sorted_;

@@ -62,15 +62,20 @@ PlanarTracker::PlanarTracker(const ProCamPair& pair, const TrackerConfig& config
       edges_(config.edges),
       filter_(makeFilterCore(pair, config.filter, config.scalar)),
       refiner_(pair, refineConfigFor(config)),
+      broken_(pair, config.brokenFrame, config.refine.pointsPerSide),
       smoother_(config.smoothing),
       drift_(pair, refiner_.projectorLines(), config.drift) {
     edges_.setFrameWidth(expectedFrameWidthPx(pair, config.greenFramePx));
     driftPoints_.reserve(static_cast<size_t>(8 * config.refine.pointsPerSide));
 }
 
-bool PlanarTracker::verified(const RefineResult& r) const {
+bool PlanarTracker::brokenFrame(const RefineResult& r) {
+    return r.ok && broken_.broken(refiner_.observations(), refiner_.projectorLines(), r.state);
+}
+
+bool PlanarTracker::verified(const RefineResult& r) {
     return r.ok && r.fraction >= config_.minInlierFraction && r.sidesSeen >= config_.lockSides &&
-           r.minSideFraction >= config_.lockSideFraction && r.rmsPx <= config_.lockRmsPx;
+           r.minSideFraction >= config_.lockSideFraction && r.rmsPx <= config_.lockRmsPx && !brokenFrame(r);
 }
 
 void PlanarTracker::reset() {
@@ -157,9 +162,10 @@ TrackResult PlanarTracker::process(const cv::Mat& bgr, double timestamp) {
         const bool banded = refined.sideGaps[1] >= 2 && refined.sideGaps[3] >= 2;
         bandedHistory_ = ((bandedHistory_ << 1) | (banded ? 1u : 0u)) & 0xffu;
         out.exposureInterference = std::popcount(bandedHistory_) >= 5;
+        out.brokenFrame = brokenFrame(refined);
         const bool good = refined.ok && refined.fraction >= config_.minInlierFraction &&
                           refined.minSideFraction >= config_.trackSideFraction &&
-                          jumpPx(refined.state) <= config_.maxJumpPx;
+                          jumpPx(refined.state) <= config_.maxJumpPx && !out.brokenFrame;
         out.filterScore = score.best;
         if (good) {
             // The refinement is a far sharper measurement than the edge-hit

@@ -8,6 +8,7 @@
 #include <opencv2/core.hpp>
 
 #include "vision/camera.hpp"
+#include "vision/planar/broken_frame.hpp"
 #include "vision/planar/calibration_drift.hpp"
 #include "vision/planar/detector.hpp"
 #include "vision/planar/green_edges.hpp"
@@ -56,6 +57,10 @@ struct TrackerConfig {
     // of a pixel a frame even on a fast pan, so such a jump is a side caught
     // on other green (the band on a hand in front of the wall).
     double maxJumpPx = 1.5;
+    // A frame on two surfaces (over the wall's edge) is not one plane: it
+    // neither locks nor, while tracking, counts as a good frame
+    // (vision/planar/broken_frame.hpp).
+    BrokenFrameConfig brokenFrame;
     int lockCandidates = 4;  // detector quadrangles verified per searching frame
     // Without a verified quadrangle, plane hypotheses from three sides
     // (vision/planar/partial_frame.hpp), verified the same way.
@@ -88,6 +93,9 @@ struct TrackResult {
     // the band is seen only in bands of rows (several gaps along both the
     // left and the right side) on most of the last frames. For `status`.
     bool exposureInterference = false;
+    // The refined frame's sides step as a frame on two surfaces does (over
+    // the edge of the wall): this frame's plane was not taken.
+    bool brokenFrame = false;
 };
 
 // The filter core behind a scalar-independent face.
@@ -122,7 +130,9 @@ public:
 private:
     std::optional<PlaneState> search(const cv::Mat& bgr);
     // The checks a refined plane passes before it may drive the picture.
-    bool verified(const RefineResult& r) const;
+    bool verified(const RefineResult& r);
+    // Whether the refinement's points show the frame on two surfaces.
+    bool brokenFrame(const RefineResult& r);
     void finish(const PlaneState& s, double timestamp, TrackResult* out);
     // Largest move of a corner of the frame's image from the last tracked
     // plane to `s`, camera px.
@@ -133,6 +143,7 @@ private:
     GreenEdges edges_;
     std::unique_ptr<FilterCore> filter_;
     EdgeRefiner refiner_;
+    BrokenFrameCheck broken_;
     PlaneSmoother smoother_;
     CalibrationDrift drift_;
     std::vector<DriftPoint> driftPoints_;  // the refined frame's points, for drift_
