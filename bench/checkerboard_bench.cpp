@@ -121,7 +121,7 @@ double threadCpuMs() {
 }
 
 // The three detectors side by side: each iteration runs ours and classic
-// (and SB, in the first iteration only: at some 50-100 ms per image it
+// (and SB, in the first iteration only: at about 100 ms per image it
 // would take most of the run) on every image of the set, image by image, in
 // an order that rotates from one iteration to the next (so none always runs
 // first, on a cold cache, or always right after another's allocations).
