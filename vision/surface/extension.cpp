@@ -28,8 +28,8 @@ GridExtension gridExtension(const SurfaceMapping& m, cv::Size projector, const B
     // inner corners alone. Refitted freely, the weights of a grid short of
     // its ring follow the corners' noise and the denominator, positive over
     // the grid, can come near zero one square beyond it: with the noise of
-    // triangulated corners (0.1 to 0.2 px) a 14x7 refit missed its ring by
-    // tens of px while the full fit held there within 1 px.
+    // triangulated corners a 14x7 refit missed its ring by 2 to 60 px RMS
+    // where the full fit held within about 1 px.
     const BezierLayout& full = m.camFromProj.layout();
     Eigen::Vector2d lo = innerProj.front(), hi = innerProj.front();
     for (const auto& p : innerProj) {

@@ -2,12 +2,13 @@
 // so that the display rectangle and the map can use the projector's margin
 // around the board. Bezier patches extrapolate smoothly but without data;
 // how well is measured, not assumed: the mapping is fitted again to the grid
-// without its outer ring of corners (the control points, with the full fit's
-// denominator: the perspective is global, the shape is what extrapolates)
-// and asked where that ring lands, one square beyond its own outer corners. When every ring corner lands within
-// the map's own gates of where the camera saw it, the full fit (which has
-// the ring as well) is taken to hold one square beyond its outer corners,
-// up to the projector image's edge.
+// without its outer ring of corners (the control points, with the full
+// fit's denominator: the perspective is global, the shape is what
+// extrapolates) and asked where that ring lands, one square beyond its own
+// outer corners. When every ring corner lands within the map's own gates of
+// where the camera saw it, the full fit (which has the ring as well) is
+// taken to hold one square beyond its outer corners, up to the projector
+// image's edge.
 #pragma once
 
 #include <opencv2/core/types.hpp>
