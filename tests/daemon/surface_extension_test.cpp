@@ -11,13 +11,17 @@
 // rectangle's interior, over the whole map and over its pixels outside the
 // grid alone; the rectangle larger than the largest of the content's aspect
 // inside the true grid. Then a triangulated calibration, aborted while it
-// waits for the board camera: the waiting command and the event say
-// aborted, and the map stays byte for byte, in use.
+// waits for the board camera, and one aborted while its photograph is
+// being read on the worker: the waiting command and the event say aborted,
+// what the worker brings back after the abort is dropped, and the map
+// stays byte for byte, in use.
 #include <gtest/gtest.h>
+#include <sys/stat.h>
 
 #include <cmath>
 #include <cstdio>
 #include <fstream>
+#include <opencv2/imgcodecs.hpp>
 #include <string>
 
 #include "daemon_test_util.hpp"
@@ -180,10 +184,45 @@ TEST(DaemonSurfaceExtended, MapBeyondTheGridKeepsTheGatesAndAnAbortKeepsIt) {
     EXPECT_EQ(s["mode"], "surface");
     EXPECT_EQ(s["surface"]["map"], mapPath);
     EXPECT_EQ(readAll(mapPath), stored);
-    // Nothing left to abort; a new calibration may start.
+    // Nothing left to abort.
     r = c.request({{"cmd", "calibrate"}, {"what", "abort"}});
     EXPECT_EQ(r["ok"], false) << r.dump();
     EXPECT_TRUE(has(r["error"].value("message", ""), "no calibration is running")) << r.dump();
+
+    // Aborted while its job is on the worker: the photograph's path is a
+    // FIFO, so the job waits in open() until the test writes a good
+    // photograph, after the abort. What the job then brings back is
+    // dropped: no detection, no new map.
+    const std::string fifo = dir.path() + "/photo.fifo";
+    ASSERT_EQ(::mkfifo(fifo.c_str(), 0600), 0);
+    Client waiting2(d.socket());
+    ASSERT_TRUE(waiting2.sendRaw(json({{"cmd", "calibrate"}, {"what", "surface"}, {"image", fifo}}).dump() + "\n"));
+    ASSERT_NE(waitStage(events, "projecting", 10), nullptr) << d.log();
+    r = c.request({{"cmd", "calibrate"}, {"what", "abort"}});
+    EXPECT_EQ(r["aborted"], "surface") << r.dump();
+    ASSERT_TRUE(waiting2.readLine(&line, 10 * patience())) << d.log();
+    EXPECT_TRUE(has(line, "aborted")) << line;
+    EXPECT_NE(waitStage(events, "aborted", 5), nullptr);
+    std::vector<uchar> png;
+    ASSERT_TRUE(cv::imencode(".png", capture.render({pattern.image}, 7), png));
+    {
+        std::ofstream photo(fifo, std::ios::binary);
+        photo.write(reinterpret_cast<const char*>(png.data()), static_cast<std::streamsize>(png.size()));
+    }
+    // A calibration that fails at once runs on the worker after that job,
+    // so by its reply the job's completion has come back.
+    r = c.request({{"cmd", "calibrate"}, {"what", "surface"}, {"image", dir.path() + "/none.png"}}, 30 * patience());
+    EXPECT_EQ(r["ok"], false) << r.dump();
+    EXPECT_TRUE(has(r["error"].value("message", ""), "none.png")) << r.dump();
+    std::vector<std::string> stages;
+    while (events.readLine(&line, 1)) {
+        const json e = json::parse(line, nullptr, false);
+        if (e.value("event", "") == "calibration") stages.push_back(e.value("stage", ""));
+        if (stages.size() > 0 && stages.back() == "failed") break;
+    }
+    EXPECT_EQ(stages, (std::vector<std::string>{"projecting", "failed"}));
+    EXPECT_EQ(readAll(mapPath), stored);
+    EXPECT_EQ(c.request({{"cmd", "status"}})["mode"], "surface");
 }
 
 }  // namespace
