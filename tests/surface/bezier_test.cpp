@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
 
 #include "tests/surface/fit_rig.hpp"
 #include "vision/surface/bezier.hpp"
@@ -47,6 +48,51 @@ TEST(Bernstein, PartitionOfUnityAndEndpoints) {
     EXPECT_DOUBLE_EQ(b[0], 1.0);
     bernstein(3, 0.5, b);
     EXPECT_DOUBLE_EQ(b[1], 3 * 0.125);
+}
+
+// The denominator of a fit over the whole grid, taken over a part of it
+// (the weights there, exact), and control points fitted to that part alone:
+// a homography's, which is a rational map of degree 1, still holds where
+// the part has no points.
+TEST(RationalBezier, ADenominatorCarriedToASubDomainExtrapolatesAHomography) {
+    Eigen::Matrix3d H;
+    H << 0.9, 0.12, 40, -0.05, 1.1, 25, 6e-4, -4e-4, 1;
+    const auto truth = [&](const Eigen::Vector2d& p) { return (H * p.homogeneous()).hnormalized().eval(); };
+    const auto proj = testing::gridCorners({854, 480}, {12, 8});
+    std::vector<Eigen::Vector2d> cam, innerProj, innerCam;
+    for (const auto& p : proj) cam.push_back(truth(p));
+    const BezierFit full = fitRationalBezierAuto(proj, cam);
+    ASSERT_LT(full.rmsPx, 1e-3);
+    Eigen::Vector2d lo(1e9, 1e9), hi(-1e9, -1e9);
+    for (int r = 1; r < 7; ++r)
+        for (int c = 1; c < 11; ++c) {
+            const Eigen::Vector2d p = proj[static_cast<size_t>(r * 12 + c)];
+            innerProj.push_back(p);
+            innerCam.push_back(cam[static_cast<size_t>(r * 12 + c)]);
+            lo = lo.cwiseMin(p);
+            hi = hi.cwiseMax(p);
+        }
+    BezierLayout layout;
+    layout.domain = cv::Rect2d(lo.x() - 0.5, lo.y() - 0.5, hi.x() - lo.x() + 1, hi.y() - lo.y() + 1);
+    const BezierFit inner = fitRationalBezierWithDenominator(innerProj, innerCam, layout, full.map);
+    double worst = 0;
+    for (int r = 0; r < 8; ++r)
+        for (int c = 0; c < 12; ++c) {
+            if (r != 0 && r != 7 && c != 0 && c != 11) continue;
+            const Eigen::Vector2d p = proj[static_cast<size_t>(r * 12 + c)];
+            worst = std::max(worst, (inner.map(p) - truth(p)).norm());
+        }
+    EXPECT_LT(inner.rmsPx, 1e-3);
+    EXPECT_LT(worst, 1e-2) << "the outer ring, one square beyond the part's points";
+    // Unit weights (a polynomial) cannot follow this perspective as far.
+    const RationalBezierMap flat(layout);
+    const BezierFit polynomial = fitRationalBezierWithDenominator(innerProj, innerCam, layout, flat);
+    double polynomialWorst = 0;
+    for (const auto& p : proj) polynomialWorst = std::max(polynomialWorst, (polynomial.map(p) - truth(p)).norm());
+    std::printf("homography from a sub-domain: ring %.2g px worst with the carried denominator, %.3g px with unit "
+                "weights\n",
+                worst, polynomialWorst);
+    EXPECT_GT(polynomialWorst, 10 * worst);
 }
 
 TEST(RationalBezier, RecoversAHomographyExactly) {
