@@ -21,12 +21,16 @@ std::optional<nlohmann::json> Daemon::setCapture(const ContentSpec& spec, std::s
     const int width = config_.contentWidth, height = config_.contentHeight;
     ContentSpec opened = spec;
     opened.value = name;
-    auto job = [this, opened, fd, width, height, client]() -> Worker::Completion {
+    // The display's GPU, read here on the loop: the worker allocates the
+    // capture's buffers on it (a render node of its own, not the display's
+    // descriptor).
+    drivers::ContentGpu gpu = display_ ? display_->contentGpu() : drivers::ContentGpu{};
+    auto job = [this, opened, fd, width, height, client, gpu]() -> Worker::Completion {
         std::shared_ptr<Content> made;
         std::string error;
         try {
             // The descriptor goes to the capture, which closes it.
-            made = std::make_shared<Content>(opened, width, height, fd ? fd->release() : -1);
+            made = std::make_shared<Content>(opened, width, height, fd ? fd->release() : -1, gpu);
         } catch (const std::exception& e) {
             error = e.what();
         }

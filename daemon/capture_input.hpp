@@ -6,8 +6,12 @@
 //
 // Frames are read on the daemon's loop when the device's fd is readable
 // (non-blocking DQBUF; the newest filled buffer is taken, older ones go
-// straight back), converted to BGR and fitted to the content size: one copy
-// per captured frame, which the renderer then uploads.
+// straight back). How they reach the renderer is the best of three paths
+// (drivers/capture_path.hpp) the display's GPU allows: the driver's buffers
+// exported as dma-bufs, or the GPU's own buffers queued to the driver, both
+// sampled in place by the renderer (buffer() holds the newest); else the
+// copy, converted to BGR and fitted to the content size (frame()). status()
+// says which path runs and why the better ones were refused.
 //
 // A device that goes away (unplugged, its driver unbound: ENODEV or a
 // hang-up) is dropped at once, so that its driver can be removed; the last
@@ -21,7 +25,12 @@
 #include <opencv2/core.hpp>
 #include <string>
 
+#include "drivers/capture_path.hpp"
 #include "drivers/frame_source.hpp"
+#if defined(KEYSTONE_HAVE_V4L2) && defined(KEYSTONE_HAVE_KMS) && defined(KEYSTONE_HAVE_GBM)
+#define KEYSTONE_HAVE_V4L2_DMABUF 1
+#include "drivers/v4l2_dmabuf.hpp"
+#endif
 
 namespace keystone::daemon {
 
@@ -29,10 +38,11 @@ class CaptureInput {
 public:
     // Starts streaming from the device on `fd` (taken over; closed by this
     // object), `name` being the client's name for it, or from the device at
-    // `name` when `fd` is -1. Blocks (format negotiation, STREAMON): the
-    // daemon calls it on its worker. Throws std::runtime_error naming the
-    // device and the reason ("... not a V4L2 device ...").
-    CaptureInput(int fd, const std::string& name, cv::Size contentSize);
+    // `name` when `fd` is -1, sharing buffers with `gpu` where it can.
+    // Blocks (format negotiation, buffer allocation, STREAMON): the daemon
+    // calls it on its worker. Throws std::runtime_error naming the device
+    // and the reason ("... not a V4L2 device ...").
+    CaptureInput(int fd, const std::string& name, cv::Size contentSize, const drivers::ContentGpu& gpu = {});
     ~CaptureInput();
     CaptureInput(const CaptureInput&) = delete;
     CaptureInput& operator=(const CaptureInput&) = delete;
@@ -47,14 +57,27 @@ public:
     void release();
 
     // The newest frame at the content size (black until the first one); a
-    // new frame is a new cv::Mat, so its data pointer tells a change.
+    // new frame is a new cv::Mat, so its data pointer tells a change. On a
+    // dma-buf path it stays black: the frames are in buffer().
     const cv::Mat& frame() const { return frame_; }
+    // The newest frame in dma-buf memory on a dma-buf path (nullptr until
+    // the first, and on the copy path); a new frame is a new buffer.
+    const std::shared_ptr<const drivers::CapturedBuffer>& buffer() const { return buffer_; }
+    drivers::CapturePath path() const { return choice_.path; }
     const std::string& lost() const { return lost_; }
-    // {"device", "frames", "frame_rate", "lost"} for status.
+    // {"device", "frames", "frame_rate", "lost", "path", "zero_copy",
+    // "refused", "imported_frames", "copied_frames"} for status.
     nlohmann::json status() const;
 
 private:
+    void startCopy(int fd);
+
     std::unique_ptr<drivers::FrameSource> source_;
+#ifdef KEYSTONE_HAVE_V4L2_DMABUF
+    std::unique_ptr<drivers::V4l2DmaBufStream> stream_;
+#endif
+    drivers::CapturePathChoice choice_;
+    std::shared_ptr<const drivers::CapturedBuffer> buffer_;
     std::string name_;
     std::string description_;
     cv::Size size_;

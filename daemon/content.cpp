@@ -72,10 +72,11 @@ cv::Mat renderPattern(const std::string& name, int width, int height) {
     return img;
 }
 
-Content::Content(const ContentSpec& spec, int width, int height, int captureFd) : spec_(spec), size_(width, height) {
+Content::Content(const ContentSpec& spec, int width, int height, int captureFd, const drivers::ContentGpu& gpu)
+    : spec_(spec), size_(width, height) {
     switch (spec.kind) {
         case ContentKind::Capture:
-            capture_ = std::make_unique<CaptureInput>(captureFd, spec.value, size_);
+            capture_ = std::make_unique<CaptureInput>(captureFd, spec.value, size_, gpu);
             return;
         case ContentKind::Pattern:
             if (!isPatternName(spec.value))

@@ -56,8 +56,9 @@ public:
     // so a bad `content` command leaves the current content in place.
     // Opening a file blocks: the daemon does it on its worker. A capture
     // device is `captureFd` (taken over), or the path spec.value when it is
-    // -1.
-    Content(const ContentSpec& spec, int width, int height, int captureFd = -1);
+    // -1; its frames reach `gpu` (the display's) without a copy where they
+    // can (daemon/capture_input.hpp).
+    Content(const ContentSpec& spec, int width, int height, int captureFd = -1, const drivers::ContentGpu& gpu = {});
 
     const ContentSpec& spec() const { return spec_; }
     // The file it was opened from has been renamed to `path`.
@@ -69,6 +70,11 @@ public:
     // The live input, for capture content; nullptr otherwise. Its fd is
     // watched on the daemon's loop, which hands it the device's events.
     CaptureInput* capture() const { return capture_.get(); }
+    // Capture content on a dma-buf path: its newest frame, which the
+    // display samples in place (frame() is then black); nullptr otherwise.
+    std::shared_ptr<const drivers::CapturedBuffer> buffer() const {
+        return capture_ ? capture_->buffer() : nullptr;
+    }
 
 private:
     ContentSpec spec_;

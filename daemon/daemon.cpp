@@ -577,10 +577,12 @@ void Daemon::processFrame(const drivers::Frame& frame) {
     // fitted inside the green frame, so the tracker has a frame to find.
     ProjectorFrame out;
     out.content = content_->frame();
-    if (out.content.data != shownContent_.data) {
+    out.buffer = content_->buffer();
+    if (out.content.data != shownContent_.data || out.buffer != shownBuffer_) {
         // Holding the last frame keeps its buffer alive, so a new frame
         // never reuses its address: a pointer change is a content change.
         shownContent_ = out.content;
+        shownBuffer_ = out.buffer;
         ++contentVersion_;
     }
     out.contentVersion = contentVersion_;

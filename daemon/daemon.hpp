@@ -226,6 +226,7 @@ private:
     Eigen::Matrix3d H_cam_proj_ = Eigen::Matrix3d::Identity();
     cv::Mat lastCamera_;
     cv::Mat shownContent_;         // the content frame last handed to the display
+    std::shared_ptr<const drivers::CapturedBuffer> shownBuffer_;  // or the captured buffer
     uint64_t contentVersion_ = 0;  // bumped whenever that frame changes
 
     uint64_t framesProcessed_ = 0;

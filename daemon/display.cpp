@@ -48,12 +48,62 @@ Eigen::Matrix3d outputHomography(const ProjectorFrame& frame, cv::Size out) {
     return H;
 }
 
+drivers::ContentGpu Display::contentGpu() const {
+    drivers::ContentGpu gpu;
+    gpu.absent = "the display (" + describe() + ") scans out from no GPU";
+    return gpu;
+}
+
+namespace {
+
+// Where a captured dma-buf lies at another size than the content's: pixel
+// edges to pixel edges, x_content + 1/2 = s (x_capture + 1/2).
+Eigen::Matrix3d captureToContent(const gl::DmaBufFrame& f, cv::Size content) {
+    const double sx = static_cast<double>(content.width) / f.width;
+    const double sy = static_cast<double>(content.height) / f.height;
+    Eigen::Matrix3d S;
+    S << sx, 0, 0.5 * sx - 0.5, 0, sy, 0.5 * sy - 0.5, 0, 0, 1;
+    return S;
+}
+
+// A captured buffer the renderer samples in place: true when it is
+// imported at its own size (the homography then starts from its pixels).
+// A renderer that refuses it once gets every later frame mapped and copied,
+// fitted to the content size, and the capture's status says why.
+bool showCaptured(gl::Renderer& renderer, const drivers::CapturedBuffer& b, cv::Size content, bool map) {
+    drivers::CaptureFeedback& fb = *b.feedback;
+    const bool sameSize = b.frame.width == content.width && b.frame.height == content.height;
+    if (fb.refused.empty() && (sameSize || !map)) {
+        std::string why;
+        if (renderer.importContent(b.frame, &why)) {
+            ++fb.imported;
+            return true;
+        }
+        fb.refused = why;
+        logLine("capture content: " + why + "; its frames are copied");
+    }
+    cv::Mat pixels = b.pixels ? b.pixels() : cv::Mat();
+    if (!pixels.empty() && pixels.size() != content) cv::resize(pixels, pixels, content, 0, 0, cv::INTER_AREA);
+    renderer.setContent(pixels);
+    ++fb.copied;
+    return false;
+}
+
+}  // namespace
+
 void applyFrame(gl::Renderer& renderer, const ProjectorFrame& frame, cv::Size out, uint64_t* uploadedVersion,
                 bool fresh, uint64_t* uploadedMap) {
+    const cv::Size content = frame.content.size();
     if (fresh || frame.contentVersion != *uploadedVersion) {
-        renderer.setContent(frame.content);
+        if (frame.buffer) showCaptured(renderer, *frame.buffer, content, frame.map != nullptr);
+        else renderer.setContent(frame.content);
         *uploadedVersion = frame.contentVersion;
     }
+    // Imported at its own size (the copy is fitted to the content size):
+    // the warp starts from the buffer's pixels.
+    const bool capturePixels = frame.buffer && frame.buffer->feedback->refused.empty() &&
+                               (frame.buffer->frame.width != content.width ||
+                                frame.buffer->frame.height != content.height);
     if (frame.map) {
         if (fresh || !uploadedMap || *uploadedMap != frame.mapVersion) {
             if (frame.map->mapX.size() == out) {
@@ -72,7 +122,9 @@ void applyFrame(gl::Renderer& renderer, const ProjectorFrame& frame, cv::Size ou
             if (uploadedMap) *uploadedMap = frame.mapVersion;
         }
     } else {
-        renderer.setHomography(outputHomography(frame, out));
+        Eigen::Matrix3d H = outputHomography(frame, out);
+        if (capturePixels) H = H * captureToContent(frame.buffer->frame, content);
+        renderer.setHomography(H);
         // A blend mask belongs to its map: none without one.
         if (fresh || !uploadedMap || *uploadedMap != 0) renderer.setBlendMask(cv::Mat());
         if (uploadedMap) *uploadedMap = 0;

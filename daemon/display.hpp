@@ -20,6 +20,7 @@
 #include <optional>
 #include <string>
 
+#include "drivers/capture_path.hpp"
 #include "gl/renderer.hpp"
 
 namespace keystone::drivers {
@@ -35,6 +36,11 @@ struct Config;
 struct ProjectorFrame {
     cv::Mat content;              // BGR8, the content size
     uint64_t contentVersion = 0;  // changes whenever `content` does (a video frame, new content)
+    // Capture content on a dma-buf path (daemon/capture_input.hpp): the
+    // frame the renderer samples in place, `content` being a black stand-in
+    // of the content size; or mapped and copied for a renderer that cannot
+    // import it. nullptr for all other content.
+    std::shared_ptr<const drivers::CapturedBuffer> buffer;
     // Content px -> projector px of `projectorSize` (CONVENTIONS.md's
     // prewarp); none: the content fitted inside the green frame, uncorrected.
     std::optional<Eigen::Matrix3d> prewarp;
@@ -65,6 +71,10 @@ public:
     virtual void show(const ProjectorFrame& frame) = 0;
     // The image last shown (BGR8, output size); empty when nothing is.
     virtual cv::Mat snapshot() = 0;
+    // The GPU this display renders on, for capture content that shares
+    // buffers with it (drivers/capture_path.hpp); by default none, with
+    // the reason.
+    virtual drivers::ContentGpu contentGpu() const;
 };
 
 // The homography the renderer gets for `frame` on an output of size `out`:
@@ -73,7 +83,8 @@ public:
 // aspect-preserving fit inside the green frame when there is no pre-warp.
 Eigen::Matrix3d outputHomography(const ProjectorFrame& frame, cv::Size out);
 
-// Sets content (when its version changed or `fresh`), homography or map and
+// Sets content (when its version changed or `fresh`: a captured dma-buf
+// imported where the renderer can, else its pixels), homography or map and
 // green frame on `renderer` for an output of size `out`. `uploadedMap`
 // remembers the map version set (0: a homography), so a map is uploaded
 // once; nullptr sets it every frame.

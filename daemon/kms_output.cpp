@@ -4,7 +4,10 @@
 
 #include <sys/epoll.h>
 
+#include <xf86drm.h>
+
 #include <cstdio>
+#include <cstdlib>
 
 namespace keystone::daemon {
 
@@ -47,6 +50,33 @@ void KmsOutput::show(const ProjectorFrame& frame) {
     if (!kms_->up()) return;  // shown when it is back: the retry paints the latest frame
     kms_->requestFrame();
     sync();
+}
+
+drivers::ContentGpu KmsOutput::contentGpu() const {
+    drivers::ContentGpu gpu;
+    const gl::GlRenderer* renderer = kms_->renderer();
+    if (!renderer) {
+        gpu.absent = "the display is down (" + kms_->problem() + ")";
+        return gpu;
+    }
+    const gl::DmaBufSupport& support = renderer->dmaBufSupport();
+    if (!support.import) {
+        gpu.absent = "the renderer imports no dma-buf (" + support.reason + ")";
+        return gpu;
+    }
+    // Buffers for the renderer come from the card itself, opened again
+    // (no DRM master needed to allocate): the same device, so an import is
+    // of the GPU's own buffer.
+    char* node = drmGetDeviceNameFromFd2(kms_->fd());
+    if (!node) {
+        gpu.absent = "the display's card has no device node";
+        return gpu;
+    }
+    gpu.node = node;
+    std::free(node);
+    gpu.formatsKnown = support.formatsKnown;
+    for (const gl::DmaBufFormat& f : support.formats) gpu.fourccs.push_back(f.fourcc);
+    return gpu;
 }
 
 void KmsOutput::sync() {

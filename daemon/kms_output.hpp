@@ -28,6 +28,9 @@ public:
     std::string describe() const override { return kms_->describe(); }
     void show(const ProjectorFrame& frame) override;
     cv::Mat snapshot() override { return kms_->snapshot(); }
+    // The card's render node and what the renderer imports; none while the
+    // display is down.
+    drivers::ContentGpu contentGpu() const override;
 
     const drivers::kms::KmsDisplay& kms() const { return *kms_; }
 

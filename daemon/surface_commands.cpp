@@ -132,11 +132,13 @@ void Daemon::showSecondOutput(const cv::Mat& content, uint64_t contentVersion) {
 }
 
 void Daemon::showUnwarped(const cv::Mat& image, ProjectorFrame& out) {
-    if (image.data != shownContent_.data) {
+    if (image.data != shownContent_.data || shownBuffer_) {
         shownContent_ = image;
+        shownBuffer_.reset();
         ++contentVersion_;
     }
     out.content = image;
+    out.buffer.reset();
     out.contentVersion = contentVersion_;
     out.prewarp = Eigen::Matrix3d::Identity();
     out.projectorSize = image.size();
@@ -161,6 +163,7 @@ bool Daemon::surfaceFrame(ProjectorFrame& out) {
 void Daemon::showSurfacePattern() {
     ProjectorFrame out;
     out.content = content_->frame();
+    out.buffer = content_->buffer();
     surfaceFrame(out);
     display_->show(out);
 }

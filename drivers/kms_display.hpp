@@ -101,6 +101,8 @@ public:
     // devices opened, so a reopened fd with the same number is noticed.
     int fd() const { return device_ ? device_->fd() : -1; }
     uint64_t generation() const { return generation_; }
+    // The renderer drawing the frames; nullptr while down.
+    const gl::GlRenderer* renderer() const { return up_ ? renderer_.get() : nullptr; }
 
     // Draws and commits a frame now when none is in flight, else on the
     // next page-flip event.

@@ -349,6 +349,20 @@ void GlRenderer::setDmaBufContent(const DmaBufFrame& frame) {
     hasContent_ = true;
 }
 
+bool GlRenderer::importContent(const DmaBufFrame& frame, std::string* why) {
+    if (!dmaBufs_->support().import) {
+        *why = dmaBufs_->support().reason;
+        return false;
+    }
+    try {
+        setDmaBufContent(frame);
+        return true;
+    } catch (const std::exception& e) {
+        *why = e.what();
+        return false;
+    }
+}
+
 void GlRenderer::forgetDmaBuf(const DmaBufFrame& frame) {
     ctx_->makeCurrent();
     dmaBufs_->forget(frame);

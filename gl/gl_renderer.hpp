@@ -78,6 +78,8 @@ public:
 
     std::string_view name() const override { return "gl"; }
     void setContent(const cv::Mat& bgr) override;
+    // setDmaBufContent, its refusals as a reason (Renderer::importContent).
+    bool importContent(const DmaBufFrame& frame, std::string* why) override;
     void setHomography(const Eigen::Matrix3d& H_out_in) override;
     void setMap(const cv::Mat& mapX, const cv::Mat& mapY) override;
     void setBlendMask(const cv::Mat& mask) override;

@@ -11,6 +11,11 @@
 
 namespace keystone::gl {
 
+bool Renderer::importContent(const DmaBufFrame&, std::string* why) {
+    *why = "the " + std::string(name()) + " renderer does not import dma-bufs";
+    return false;
+}
+
 RendererKind parseRendererKind(std::string_view name) {
     if (name == "gl") return RendererKind::Gl;
     if (name == "cpu") return RendererKind::Cpu;

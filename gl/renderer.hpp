@@ -15,7 +15,10 @@
 #include <Eigen/Core>
 #include <memory>
 #include <opencv2/core.hpp>
+#include <string>
 #include <string_view>
+
+#include "gl/dmabuf_frame.hpp"
 
 namespace keystone::gl {
 
@@ -30,6 +33,15 @@ public:
     // converted). The renderer keeps its own copy; an empty Mat clears it
     // (the output is then black but for the green frame).
     virtual void setContent(const cv::Mat& bgr) = 0;
+
+    // The content frame as a dma-buf, sampled where it lies (no copy) when
+    // this renderer can import it: the GL renderer, on a display with
+    // EGL_EXT_image_dma_buf_import, for a buffer its GPU accepts. Returns
+    // false with the reason in `why` otherwise (the CPU renderer never
+    // imports); the content is then unchanged, and the caller maps the
+    // buffer and calls setContent instead. The buffer must stay unwritten
+    // until a frame drawn from another one has completed.
+    virtual bool importContent(const DmaBufFrame& frame, std::string* why);
 
     // Planar warp. H_out_in maps content pixels to output pixels. Replaces
     // a map set before. The default is the identity.

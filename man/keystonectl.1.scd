@@ -80,7 +80,11 @@ user to it to let them control the daemon.
 	live, at the size the device is set to, fitted to the content size.
 	keystonectl opens _DEVICE_ read-write with your rights and passes it to
 	the daemon, so you need access to it (the *video* group); a file that is
-	not a V4L2 capture device is refused with the reason. When the device
+	not a V4L2 capture device is refused with the reason. Frames reach the
+	projector without a copy where the display's GPU can share buffers with
+	the device (its exported buffers, else buffers of the GPU the device
+	writes into), else converted and copied; *status* names the path and
+	why the better ones were refused. When the device
 	goes away (unplugged), the last frame stays on the projector and
 	*status* says it was lost; choose content again to go on.
 

@@ -127,6 +127,16 @@ setpriv --reuid=keystone-tester --regid=keystone-tester --init-groups keystonect
 ctl content capture /dev/video2 >/dev/null || fail "content capture: $(ctl content capture /dev/video2 2>&1)"
 wait_for 60 "frames from the capture device" sh -c "[ \"\$(keystonectl --socket $sock --json status | python3 -c 'import json,sys; print(json.load(sys.stdin)[\"content\"][\"capture\"][\"frames\"] > 5)')\" = True ]"
 ctl --json status >"$dir/status-capture.json" || fail "status"
+# Without a copy: virtio-gpu refuses vivid's exported dma-buf (PRIME
+# import: ENODEV), so the frames are captured into the GPU's own buffers
+# (V4L2_MEMORY_DMABUF) and the renderer samples them where they are.
+python3 -c "
+import json, sys
+c = json.load(open('$dir/status-capture.json'))['content']['capture']
+print('capture path:', c['path'], 'zero_copy:', c['zero_copy'], 'imported:', c.get('imported_frames'),
+      'copied:', c.get('copied_frames'), 'refused:', c.get('refused'))
+sys.exit(not (c['path'] in ('exported-dmabuf', 'gpu-dmabuf') and c['zero_copy'] and c['imported_frames'] > 0
+              and c['copied_frames'] == 0))" || fail "the capture content is not shown without a copy: $(cat "$dir/status-capture.json")"
 touch "$dir/dump-request-capture"
 wait_for 60 "the host's screendump of the capture content" test -s "$dir/screen-capture.done"
 ctl resume >/dev/null || fail "resume"
