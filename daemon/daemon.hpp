@@ -130,7 +130,8 @@ private:
     void surfaceCalibrationFailed(uint64_t client, const std::string& why);
     std::optional<SurfaceMap> loadOneSurfaceMap(const std::string& path);
     void openSecondOutput(cv::Size projector);
-    void showSecondOutput(const cv::Mat& content, uint64_t contentVersion);
+    void showSecondOutput(const cv::Mat& content, uint64_t contentVersion,
+                          const std::shared_ptr<const drivers::CapturedBuffer>& buffer = nullptr);
     // Captures and detects the board on projector `lit`, then the next
     // projector's, then fits them all (SurfaceCalibration::projectors).
     void surfaceCapture(SurfaceCalibration c, std::vector<SurfaceDetected> done, uint64_t client);

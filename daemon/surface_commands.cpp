@@ -100,12 +100,14 @@ void Daemon::openSecondOutput(cv::Size projector) {
     logLine("second projector's output: " + surface_.second->describe());
 }
 
-void Daemon::showSecondOutput(const cv::Mat& content, uint64_t contentVersion) {
+void Daemon::showSecondOutput(const cv::Mat& content, uint64_t contentVersion,
+                              const std::shared_ptr<const drivers::CapturedBuffer>& buffer) {
     if (!surface_.second) return;
     ProjectorFrame f;
     const bool mapped = !surface_.pattern && surface_.mode && surface_.secondMap;
     if (mapped) {
         f.content = content;
+        f.buffer = buffer;
         f.map = surface_.secondMap->map;
         f.mapVersion = surface_.secondMap->version;
     } else {
@@ -124,8 +126,11 @@ void Daemon::showSecondOutput(const cv::Mat& content, uint64_t contentVersion) {
     const uint64_t mapVersion = mapped ? f.mapVersion : 0;
     // Drawn when what it shows changed: the second output has no tracker
     // to feed.
-    if (f.content.data == surface_.secondShown.data && mapVersion == surface_.secondShownMap) return;
+    if (f.content.data == surface_.secondShown.data && f.buffer == surface_.secondBuffer &&
+        mapVersion == surface_.secondShownMap)
+        return;
     surface_.secondShown = f.content;
+    surface_.secondBuffer = f.buffer;
     surface_.secondShownMap = mapVersion;
     f.greenFramePx = 0;
     surface_.second->show(f);
@@ -146,7 +151,7 @@ void Daemon::showUnwarped(const cv::Mat& image, ProjectorFrame& out) {
 }
 
 bool Daemon::surfaceFrame(ProjectorFrame& out) {
-    showSecondOutput(out.content, out.contentVersion);
+    showSecondOutput(out.content, out.contentVersion, out.buffer);
     if (surface_.pattern) {
         // The board fills the projector image as it is, nothing warped (or
         // black while the second projector shows it).

@@ -66,6 +66,7 @@ struct SurfaceState {
     std::optional<SurfaceMap> secondMap;
     cv::Mat dark;          // black, the projector's size: the projector not showing the board
     cv::Mat secondShown;   // the image last handed to the second output
+    std::shared_ptr<const drivers::CapturedBuffer> secondBuffer;  // or the captured buffer
     uint64_t secondContentVersion = 0, secondShownMap = ~uint64_t{0};
     // A triangulated calibration waiting for the board camera's frame of the
     // board, and the timer that gives up on it.
