@@ -132,7 +132,8 @@ private:
     nlohmann::json abortSurfaceCalibration();
     std::optional<SurfaceMap> loadOneSurfaceMap(const std::string& path);
     void openSecondOutput(cv::Size projector);
-    void showSecondOutput(const cv::Mat& content, uint64_t contentVersion);
+    void showSecondOutput(const cv::Mat& content, uint64_t contentVersion,
+                          const std::shared_ptr<const drivers::CapturedBuffer>& buffer = nullptr);
     // Captures and detects the board on projector `lit`, then the next
     // projector's, then fits them all (SurfaceCalibration::projectors).
     void surfaceCapture(SurfaceCalibration c, std::vector<SurfaceDetected> done, uint64_t client);
@@ -228,6 +229,7 @@ private:
     Eigen::Matrix3d H_cam_proj_ = Eigen::Matrix3d::Identity();
     cv::Mat lastCamera_;
     cv::Mat shownContent_;         // the content frame last handed to the display
+    std::shared_ptr<const drivers::CapturedBuffer> shownBuffer_;  // or the captured buffer
     uint64_t contentVersion_ = 0;  // bumped whenever that frame changes
 
     uint64_t framesProcessed_ = 0;
