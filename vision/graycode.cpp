@@ -67,10 +67,10 @@ struct AxisResult {
     cv::Mat weight;  // CV_32F
 };
 
-// One axis decoded from `grey` (8-bit values as float) and `linear` (the
-// same in linear light), its frames starting at `first`.
+// One axis decoded from `grey` (8-bit) and `linear` (8-bit value -> linear
+// light), its frames starting at `first`.
 AxisResult decodeAxis(const GrayCodeOptions& o, int extent, const std::vector<cv::Mat>& grey,
-                      const std::vector<cv::Mat>& linear, size_t first, const cv::Mat& valid,
+                      const std::vector<float>& linear, size_t first, const cv::Mat& valid,
                       const GrayCodeDecodeOptions& d) {
     const int half = o.periodPx / 2;
     const int bits = o.bits(extent);
@@ -85,12 +85,12 @@ AxisResult decodeAxis(const GrayCodeOptions& o, int extent, const std::vector<cv
     AxisResult r{cv::Mat(rows, cols, CV_32F, cv::Scalar(std::numeric_limits<float>::quiet_NaN())),
                  cv::Mat::zeros(rows, cols, CV_32F)};
     const double exponent = 2 * (o.gamma - 1) / o.gamma;
-    std::vector<const float*> bitRows(2 * static_cast<size_t>(bits)), phaseRows(static_cast<size_t>(n));
+    std::vector<const uchar*> bitRows(2 * static_cast<size_t>(bits)), phaseRows(static_cast<size_t>(n));
     for (int y = 0; y < rows; ++y) {
-        for (size_t i = 0; i < bitRows.size(); ++i) bitRows[i] = grey[first + i].ptr<float>(y);
-        for (size_t k = 0; k < phaseRows.size(); ++k) phaseRows[k] = linear[phase0 + k].ptr<float>(y);
-        const float* white = linear[0].ptr<float>(y);
-        const float* black = linear[1].ptr<float>(y);
+        for (size_t i = 0; i < bitRows.size(); ++i) bitRows[i] = grey[first + i].ptr<uchar>(y);
+        for (size_t k = 0; k < phaseRows.size(); ++k) phaseRows[k] = grey[phase0 + k].ptr<uchar>(y);
+        const uchar* white = grey[0].ptr<uchar>(y);
+        const uchar* black = grey[1].ptr<uchar>(y);
         const uchar* ok = valid.ptr<uchar>(y);
         float* coordRow = r.coord.ptr<float>(y);
         float* weightRow = r.weight.ptr<float>(y);
@@ -103,14 +103,14 @@ AxisResult decodeAxis(const GrayCodeOptions& o, int extent, const std::vector<cv
             for (int v = g; v; v >>= 1) stripe ^= v;
             double sc = 0, ss = 0, mean = 0;
             for (size_t k = 0; k < static_cast<size_t>(n); ++k) {
-                const double v = phaseRows[k][x];
+                const double v = linear[phaseRows[k][x]];
                 sc += v * c[k];
                 ss += v * s[k];
                 mean += v;
             }
             mean /= n;
             const double modulation = 2.0 / n * std::hypot(sc, ss);
-            const double range = white[x] - black[x];
+            const double range = linear[white[x]] - linear[black[x]];
             if (!(range > 0) || modulation < d.minModulation * range) continue;
             double phase = std::atan2(ss, sc) / (2 * std::numbers::pi) * o.periodPx;
             if (phase < 0) phase += o.periodPx;
@@ -146,9 +146,11 @@ ProjectorCoordinates decodeGrayCode(const std::vector<cv::Mat>& frames, const Gr
     if (frames.size() != static_cast<size_t>(o.frameCount()))
         throw std::invalid_argument("Gray code: " + std::to_string(frames.size()) + " frames, the sequence has " +
                                     std::to_string(o.frameCount()));
-    std::vector<cv::Mat> grey, linear;
-    cv::Mat lut(1, 256, CV_32F);
-    for (int v = 0; v < 256; ++v) lut.at<float>(0, v) = static_cast<float>(std::pow(v / 255.0, o.gamma));
+    // The frames as 8-bit grey (36 of them at 640x480: 11 MB), and what
+    // each value is in linear light.
+    std::vector<cv::Mat> grey;
+    std::vector<float> linear(256);
+    for (int v = 0; v < 256; ++v) linear[static_cast<size_t>(v)] = static_cast<float>(std::pow(v / 255.0, o.gamma));
     for (const cv::Mat& f : frames) {
         if (f.empty() || f.size() != frames[0].size() || f.depth() != CV_8U)
             throw std::invalid_argument("Gray code: frames must be 8-bit and all the same size");
@@ -157,13 +159,11 @@ ProjectorCoordinates decodeGrayCode(const std::vector<cv::Mat>& frames, const Gr
             cv::cvtColor(f, g8, cv::COLOR_BGR2GRAY);
         else
             g8 = f;
-        cv::Mat g, l;
-        g8.convertTo(g, CV_32F);
-        cv::LUT(g8, lut, l);
-        grey.push_back(g);
-        linear.push_back(l);
+        grey.push_back(g8);
     }
-    cv::Mat valid = (grey[0] - grey[1]) >= d.minContrast;
+    cv::Mat contrast;
+    cv::subtract(grey[0], grey[1], contrast, cv::noArray(), CV_32F);
+    const cv::Mat valid = contrast >= d.minContrast;
     const size_t rowsFirst = 2 + 2 * static_cast<size_t>(o.columnBits()) + static_cast<size_t>(o.phaseSteps);
     const AxisResult ax = decodeAxis(o, o.width, grey, linear, 2, valid, d);
     const AxisResult ay = decodeAxis(o, o.height, grey, linear, rowsFirst, valid, d);
