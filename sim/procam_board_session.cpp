@@ -28,9 +28,8 @@ Rig procamSessionRig(int cameraWidth, int cameraHeight, double noiseSigma, uint6
     return scene.rig.withOptics(optics).withLook(look);
 }
 
-std::vector<cv::Mat> renderStillPose(const Rig& rig, const ProCamBoardSession& session, HeldTarget target, size_t i,
-                                     const std::vector<cv::Mat>& patterns, uint64_t seed,
-                                     const PoseHolding& holding) {
+Rig heldTargetRig(const Rig& rig, const ProCamBoardSession& session, HeldTarget target, size_t i, uint64_t seed,
+                  const PoseHolding& holding) {
     const Pose wall = cardSessionWall();
     const Pose c = cardInCamera(session.card, rig.pair(), i);
     WallLook look = rig.look();
@@ -52,7 +51,14 @@ std::vector<cv::Mat> renderStillPose(const Rig& rig, const ProCamBoardSession& s
         held.holdSeconds = 1e6;
         look.cardMotion = cardMotion(held, rig.pair(), seed + i);
     }
-    const Rig posed = rig.withLook(look);
+    return rig.withLook(look);
+}
+
+std::vector<cv::Mat> renderStillPose(const Rig& rig, const ProCamBoardSession& session, HeldTarget target, size_t i,
+                                     const std::vector<cv::Mat>& patterns, uint64_t seed,
+                                     const PoseHolding& holding) {
+    const Pose wall = cardSessionWall();
+    const Rig posed = heldTargetRig(rig, session, target, i, seed, holding);
     std::vector<cv::Mat> frames;
     frames.reserve(patterns.size());
     for (size_t f = 0; f < patterns.size(); ++f) {

@@ -44,6 +44,11 @@ struct PoseHolding {
     double frameSeconds = 0.1;
 };
 
+// The rig with the target at placement `i` (render it with the wall of
+// cardSessionWall(); with the tremor, at the frame's time).
+Rig heldTargetRig(const Rig& rig, const ProCamBoardSession& session, HeldTarget target, size_t i, uint64_t seed,
+                  const PoseHolding& holding = {});
+
 // The camera's frames of `patterns` with the target at placement `i`; each
 // frame's noise from its own seed.
 std::vector<cv::Mat> renderStillPose(const Rig& rig, const ProCamBoardSession& session, HeldTarget target, size_t i,
