@@ -89,7 +89,8 @@ renderer's warp to an image.
 	refinement. *--method*, when given, must be the method the session
 	recorded. *--json* prints {"method", "poses", "points", "held_out",
 	"held_out_mean_px", "held_out_max_px", "projector_matrix", "R", "t"}
-	and "outliers", "fit_rms_camera_px" (crosses) or "fit_rms_px" (Gray
+	and "outliers", "dropped_poses" (poses that fit far worse than the
+	others, left out), "fit_rms_camera_px" (crosses) or "fit_rms_px" (Gray
 	code).
 
 *compare-procam* [*--camera* _WxH_] [*--poses* _N_] [*--noise* _SIGMA_] [*--seed* _S_] [*--board* _COLSxROWS_ *--square* _M_] [*--tremor*] [*--record* _DIR_] [*--json*]

@@ -149,22 +149,24 @@ bool heldOutCross(int index, size_t view, int every) {
     return every > 0 && (7 * index + static_cast<int>(view)) % every == 0;
 }
 
-}  // namespace
-
-std::optional<ProCamSolution> solveProCam(const CameraModel& camera, const CrossGrid& grid,
-                                          const Eigen::Vector2d& cardSize, const std::vector<ProCamView>& views,
-                                          const ProCamSolveOptions& options, std::string* why) {
+// One solve over the views as given.
+std::optional<ProCamSolution> solveOnce(const CameraModel& camera, const CrossGrid& grid,
+                                        const Eigen::Vector2d& cardSize, const std::vector<ProCamView>& views,
+                                        const ProCamSolveOptions& options, std::string* why) {
     const auto fail = [&](const std::string& reason) -> std::optional<ProCamSolution> {
         if (why) *why = reason;
         return std::nullopt;
     };
     std::vector<ProCamView> used;
+    std::vector<int> usedIndex;
     std::vector<CardPose> poses;
-    for (const auto& v : views) {
+    for (size_t i = 0; i < views.size(); ++i) {
+        const ProCamView& v = views[i];
         if (v.crosses.empty()) continue;
         const auto pose = estimateCardPose(camera, v.corners, cardSize);
         if (!pose) continue;
         used.push_back(v);
+        usedIndex.push_back(static_cast<int>(i));
         poses.push_back(*pose);
     }
     if (used.size() < 2) return fail("fewer than 2 card poses with crosses on the card");
@@ -257,6 +259,7 @@ std::optional<ProCamSolution> solveProCam(const CameraModel& camera, const Cross
     out.pair.t = s.t;
     out.G = out.pair.G();
     out.views = static_cast<int>(used.size());
+    out.viewIndex = usedIndex;
     out.points = static_cast<int>(fitted.size());
     out.outliers = outliers;
     out.dltRmsPx = dltRms;
@@ -316,7 +319,7 @@ std::optional<ProCamSolution> solveProCam(const CameraModel& camera, const Cross
         // truth). The held-out figures stay those of the fit without them.
         ProCamSolveOptions all = options;
         all.holdOutEvery = 0;
-        if (auto full = solveProCam(camera, grid, cardSize, views, all, nullptr)) {
+        if (auto full = solveOnce(camera, grid, cardSize, views, all, nullptr)) {
             full->heldOut = out.heldOut;
             full->heldOutMeanPx = out.heldOutMeanPx;
             full->heldOutRmsPx = out.heldOutRmsPx;
@@ -325,6 +328,45 @@ std::optional<ProCamSolution> solveProCam(const CameraModel& camera, const Cross
         }
     }
     return out;
+}
+
+}  // namespace
+
+std::optional<ProCamSolution> solveProCam(const CameraModel& camera, const CrossGrid& grid,
+                                          const Eigen::Vector2d& cardSize, const std::vector<ProCamView>& views,
+                                          const ProCamSolveOptions& options, std::string* why) {
+    std::optional<ProCamSolution> s = solveOnce(camera, grid, cardSize, views, options, why);
+    if (!s || !(options.dropViewFactor > 0)) return s;
+    std::vector<int> dropped;
+    std::vector<ProCamView> kept = views;
+    std::vector<int> keptIndex(views.size());
+    for (size_t i = 0; i < views.size(); ++i) keptIndex[i] = static_cast<int>(i);
+    while (static_cast<int>(dropped.size()) < static_cast<int>(views.size()) / 4 && s->viewRmsCameraPx.size() > 3) {
+        std::vector<double> sorted = s->viewRmsCameraPx;
+        std::nth_element(sorted.begin(), sorted.begin() + static_cast<long>(sorted.size() / 2), sorted.end());
+        const double limit = std::max(options.dropViewMinPx, options.dropViewFactor * sorted[sorted.size() / 2]);
+        const auto worst = std::max_element(s->viewRmsCameraPx.begin(), s->viewRmsCameraPx.end());
+        if (*worst <= limit) break;
+        const size_t k = static_cast<size_t>(s->viewIndex[static_cast<size_t>(worst - s->viewRmsCameraPx.begin())]);
+        std::vector<ProCamView> next;
+        std::vector<int> nextIndex;
+        for (size_t i = 0; i < kept.size(); ++i)
+            if (i != k) {
+                next.push_back(kept[i]);
+                nextIndex.push_back(keptIndex[i]);
+            }
+        auto again = solveOnce(camera, grid, cardSize, next, options, nullptr);
+        if (!again) break;
+        dropped.push_back(keptIndex[k]);
+        kept = std::move(next);
+        keptIndex = std::move(nextIndex);
+        s = std::move(again);
+    }
+    // Indices into the views given.
+    for (int& i : s->viewIndex) i = keptIndex[static_cast<size_t>(i)];
+    std::sort(dropped.begin(), dropped.end());
+    s->droppedViews = dropped;
+    return s;
 }
 
 }  // namespace keystone::vision

@@ -42,6 +42,14 @@ struct ProCamSolveOptions {
     // held-out figures those of the fit without them.
     bool refitAll = true;
     int iterations = 30;  // Levenberg-Marquardt steps at most
+    // A view that fits far worse than the others (a card reaching out of
+    // the projected light: its lit outline, cut by the picture's edge, is
+    // taken for the card's) is dropped and the pair solved again: when its
+    // camera-px RMS is above both dropViewFactor times the views' median
+    // and dropViewMinPx; a quarter of the views at most, the worst first
+    // (dropViewFactor 0: none).
+    double dropViewFactor = 3.0;
+    double dropViewMinPx = 0.2;
 };
 
 struct ProCamSolution {
@@ -53,7 +61,9 @@ struct ProCamSolution {
     int outliers = 0;             // crosses dropped as misread
     double dltRmsPx = 0;          // the DLT's projector-pixel RMS before refinement
     double fitRmsCameraPx = 0;    // corners and fitted crosses after refinement, camera px
-    std::vector<double> viewRmsCameraPx;  // per view
+    std::vector<double> viewRmsCameraPx;  // per view solved
+    std::vector<int> viewIndex;           // per view solved, its index in the views given
+    std::vector<int> droppedViews;        // views given that were dropped as not fitting
     // Held-out crosses' back-projection error, projector px.
     int heldOut = 0;
     double heldOutMeanPx = 0, heldOutRmsPx = 0, heldOutMaxPx = 0;

@@ -120,6 +120,7 @@ int runCalibrateProcam(int argc, char** argv) {
     const vision::ProCamRecording rec = vision::parseProCamRecording(text, sessionPath);
     const int frames = 3 + rec.grid.bits();  // the patterns and the closing white frame
     std::vector<vision::ProCamView> views;
+    std::vector<int> poseOf;  // per view, its pose in the recording
     for (int p = 0; p < rec.poses; ++p) {
         std::vector<cv::Mat> images;
         for (int f = 0; f < frames; ++f) {
@@ -137,10 +138,17 @@ int runCalibrateProcam(int argc, char** argv) {
             continue;
         }
         views.push_back(*view);
+        poseOf.push_back(p);
     }
     std::string why;
     const auto s = vision::solveProCam(rec.camera, rec.grid, rec.cardSize, views, {}, &why);
     if (!s) throw std::runtime_error(dir + ": " + why);
+    std::vector<int> dropped;
+    for (const int v : s->droppedViews) {
+        dropped.push_back(poseOf[static_cast<size_t>(v)]);
+        std::fprintf(stderr, "calibrate-procam: pose %d fits far worse than the others (the card out of the light?), "
+                     "dropped\n", dropped.back());
+    }
     drivers::saveCalibrationFile(outPath, s->pair);
     if (json) {
         const auto m = matrixJson;
@@ -148,6 +156,7 @@ int runCalibrateProcam(int argc, char** argv) {
                                   {"poses", s->views},
                                   {"points", s->points},
                                   {"outliers", s->outliers},
+                                  {"dropped_poses", dropped},
                                   {"held_out", s->heldOut},
                                   {"held_out_mean_px", s->heldOutMeanPx},
                                   {"held_out_max_px", s->heldOutMaxPx},
