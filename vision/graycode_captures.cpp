@@ -4,17 +4,9 @@
 #include <opencv2/core.hpp>
 
 #include "vision/calibration.hpp"
+#include "vision/recording_reader.hpp"
 
 namespace keystone::vision {
-
-namespace {
-
-cv::FileStorage readYaml(const std::string& text) {
-    const std::string yaml = text.rfind("%YAML", 0) == 0 ? text : "%YAML:1.0\n" + text;
-    return cv::FileStorage(yaml, cv::FileStorage::READ | cv::FileStorage::MEMORY | cv::FileStorage::FORMAT_YAML);
-}
-
-}  // namespace
 
 std::string serializeGrayCodeRecording(const GrayCodeRecording& r) {
     cv::FileStorage fs(".yml", cv::FileStorage::WRITE | cv::FileStorage::MEMORY | cv::FileStorage::FORMAT_YAML);
@@ -35,8 +27,8 @@ std::string serializeGrayCodeRecording(const GrayCodeRecording& r) {
 }
 
 std::string recordedMethod(const std::string& text, const std::string& source) {
-    cv::FileStorage fs = readYaml(text);
-    const cv::FileNode n = fs["method"];
+    const RecordingReader keys(text, source);
+    const cv::FileNode n = keys.node("method");
     if (n.empty()) return "crosses";
     if (!n.isString()) throw CalibrationError(source, "method", "must be a string");
     const std::string m = static_cast<std::string>(n);
@@ -48,25 +40,9 @@ std::string recordedMethod(const std::string& text, const std::string& source) {
 GrayCodeRecording parseGrayCodeRecording(const std::string& text, const std::string& source) {
     GrayCodeRecording r;
     r.camera = parseCameraCalibration(text, source);
-    cv::FileStorage fs = readYaml(text);
-    const auto number = [&](const char* key, double lo, double hi) {
-        const cv::FileNode n = fs[key];
-        if (n.empty()) throw CalibrationError(source, key, "missing");
-        if (!n.isReal() && !n.isInt()) throw CalibrationError(source, key, "must be a number");
-        const double v = static_cast<double>(n);
-        if (!std::isfinite(v) || v < lo || v > hi)
-            throw CalibrationError(source, key, "out of range (" + std::to_string(lo) + " .. " + std::to_string(hi) + ")");
-        return v;
-    };
-    const auto integer = [&](const char* key, int lo, int hi) {
-        const cv::FileNode n = fs[key];
-        if (n.empty()) throw CalibrationError(source, key, "missing");
-        if (!n.isInt()) throw CalibrationError(source, key, "must be an integer");
-        const int v = static_cast<int>(n);
-        if (v < lo || v > hi)
-            throw CalibrationError(source, key, "out of range (" + std::to_string(lo) + " .. " + std::to_string(hi) + ")");
-        return v;
-    };
+    const RecordingReader keys(text, source);
+    const auto number = [&](const char* key, double lo, double hi) { return keys.number(key, lo, hi); };
+    const auto integer = [&](const char* key, int lo, int hi) { return keys.integer(key, lo, hi); };
     if (recordedMethod(text, source) != "graycode") throw CalibrationError(source, "method", "not a Gray code session");
     r.board.inner = {integer("board_cols", 2, 64), integer("board_rows", 2, 64)};
     r.board.squareMetres = number("board_square", 0.002, 1);

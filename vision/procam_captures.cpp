@@ -6,6 +6,7 @@
 #include <opencv2/core.hpp>
 
 #include "vision/calibration.hpp"
+#include "vision/recording_reader.hpp"
 
 namespace keystone::vision {
 
@@ -29,25 +30,9 @@ std::string serializeProCamRecording(const ProCamRecording& r) {
 ProCamRecording parseProCamRecording(const std::string& text, const std::string& source) {
     ProCamRecording r;
     r.camera = parseCameraCalibration(text, source);
-    const std::string yaml = text.rfind("%YAML", 0) == 0 ? text : "%YAML:1.0\n" + text;
-    cv::FileStorage fs(yaml, cv::FileStorage::READ | cv::FileStorage::MEMORY | cv::FileStorage::FORMAT_YAML);
-    const auto number = [&](const char* key, double lo, double hi) {
-        const cv::FileNode n = fs[key];
-        if (n.empty()) throw CalibrationError(source, key, "missing");
-        if (!n.isReal() && !n.isInt()) throw CalibrationError(source, key, "must be a number");
-        const double v = static_cast<double>(n);
-        if (!std::isfinite(v) || v < lo || v > hi)
-            throw CalibrationError(source, key, "out of range (" + std::to_string(lo) + " .. " + std::to_string(hi) + ")");
-        return v;
-    };
-    const auto integer = [&](const char* key, int lo, int hi) {
-        const cv::FileNode n = fs[key];
-        if (n.empty()) throw CalibrationError(source, key, "missing");
-        if (!n.isInt()) throw CalibrationError(source, key, "must be an integer");
-        const int v = static_cast<int>(n);
-        if (v < lo || v > hi) throw CalibrationError(source, key, "out of range");
-        return v;
-    };
+    const RecordingReader keys(text, source);
+    const auto number = [&](const char* key, double lo, double hi) { return keys.number(key, lo, hi); };
+    const auto integer = [&](const char* key, int lo, int hi) { return keys.integer(key, lo, hi); };
     r.cardSize = {number("card_width", 0.05, 3), number("card_height", 0.05, 3)};
     r.grid.width = integer("projector_width", 16, 16384);
     r.grid.height = integer("projector_height", 16, 16384);
