@@ -4,8 +4,11 @@ cmake_minimum_required(VERSION 3.20)
 # before project(): enabling CXX there puts an empty cache entry for the
 # chosen build type's flags (CMAKE_CXX_FLAGS_ASAN and the linker's), which
 # a later set(... CACHE) leaves as it is, so the "Asan" build would build
-# without the sanitizers.
-set(CMAKE_CXX_FLAGS_ASAN "-O1 -g -fno-omit-frame-pointer -fsanitize=address,undefined -fno-sanitize-recover=undefined"
+# without the sanitizers. -O2, not the usual -O1: at -O1 GCC leaves Eigen's
+# fixed-size products out of line, and the simulator's renderer (a 3x3
+# product per pixel) ran the pro-cam calibration case past 1200 s against 16
+# s in Release: the suites that render many frames went past any timeout.
+set(CMAKE_CXX_FLAGS_ASAN "-O2 -g -fno-omit-frame-pointer -fsanitize=address,undefined -fno-sanitize-recover=undefined"
     CACHE STRING "Flags for the Asan build type")
 set(CMAKE_EXE_LINKER_FLAGS_ASAN "-fsanitize=address,undefined" CACHE STRING "")
 set(CMAKE_SHARED_LINKER_FLAGS_ASAN "-fsanitize=address,undefined" CACHE STRING "")
