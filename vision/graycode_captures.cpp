@@ -10,14 +10,8 @@ namespace keystone::vision {
 
 std::string serializeGrayCodeRecording(const GrayCodeRecording& r) {
     cv::FileStorage fs(".yml", cv::FileStorage::WRITE | cv::FileStorage::MEMORY | cv::FileStorage::FORMAT_YAML);
-    cv::Mat K(3, 3, CV_64F);
-    for (int i = 0; i < 3; ++i)
-        for (int j = 0; j < 3; ++j) K.at<double>(i, j) = r.camera.K(i, j);
-    const auto& k = r.camera.distortion;
-    const cv::Mat dist = (cv::Mat_<double>(1, 5) << k.k1, k.k2, k.p1, k.p2, k.k3);
     fs << "method" << "graycode";
-    fs << "camera_width" << r.camera.width << "camera_height" << r.camera.height << "camera_matrix" << K
-       << "camera_distortion" << dist;
+    writeRecordedCamera(fs, r.camera);
     fs << "board_cols" << r.board.inner.width << "board_rows" << r.board.inner.height << "board_square"
        << r.board.squareMetres;
     fs << "projector_width" << r.code.width << "projector_height" << r.code.height << "code_period_px"

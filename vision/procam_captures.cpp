@@ -12,13 +12,7 @@ namespace keystone::vision {
 
 std::string serializeProCamRecording(const ProCamRecording& r) {
     cv::FileStorage fs(".yml", cv::FileStorage::WRITE | cv::FileStorage::MEMORY | cv::FileStorage::FORMAT_YAML);
-    cv::Mat K(3, 3, CV_64F);
-    for (int i = 0; i < 3; ++i)
-        for (int j = 0; j < 3; ++j) K.at<double>(i, j) = r.camera.K(i, j);
-    const auto& k = r.camera.distortion;
-    const cv::Mat dist = (cv::Mat_<double>(1, 5) << k.k1, k.k2, k.p1, k.p2, k.k3);
-    fs << "camera_width" << r.camera.width << "camera_height" << r.camera.height << "camera_matrix" << K
-       << "camera_distortion" << dist;
+    writeRecordedCamera(fs, r.camera);
     fs << "card_width" << r.cardSize.x() << "card_height" << r.cardSize.y();
     fs << "projector_width" << r.grid.width << "projector_height" << r.grid.height;
     fs << "grid_cols" << r.grid.cols << "grid_rows" << r.grid.rows << "grid_margin_px" << r.grid.marginPx

@@ -14,6 +14,16 @@ std::string rangeText(double lo, double hi) {
 
 }  // namespace
 
+void writeRecordedCamera(cv::FileStorage& fs, const CameraModel& camera) {
+    cv::Mat K(3, 3, CV_64F);
+    for (int i = 0; i < 3; ++i)
+        for (int j = 0; j < 3; ++j) K.at<double>(i, j) = camera.K(i, j);
+    const auto& k = camera.distortion;
+    const cv::Mat dist = (cv::Mat_<double>(1, 5) << k.k1, k.k2, k.p1, k.p2, k.k3);
+    fs << "camera_width" << camera.width << "camera_height" << camera.height << "camera_matrix" << K
+       << "camera_distortion" << dist;
+}
+
 RecordingReader::RecordingReader(const std::string& text, std::string source)
     : fs_(text.rfind("%YAML", 0) == 0 ? text : "%YAML:1.0\n" + text,
           cv::FileStorage::READ | cv::FileStorage::MEMORY | cv::FileStorage::FORMAT_YAML),

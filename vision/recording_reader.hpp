@@ -7,7 +7,13 @@
 #include <string>
 #include <opencv2/core.hpp>
 
+#include "vision/camera.hpp"
+
 namespace keystone::vision {
+
+// Writes the camera's keys of calibration.yml (camera_width, camera_height,
+// camera_matrix, camera_distortion) that both recordings carry.
+void writeRecordedCamera(cv::FileStorage& fs, const CameraModel& camera);
 
 class RecordingReader {
 public:
