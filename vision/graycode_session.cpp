@@ -3,7 +3,6 @@
 #include <Eigen/Geometry>
 #include <algorithm>
 #include <cmath>
-#include <numbers>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/imgproc.hpp>
 
@@ -12,12 +11,6 @@
 namespace keystone::vision {
 
 namespace {
-
-double largestMotion(const std::vector<Eigen::Vector2d>& a, const std::vector<Eigen::Vector2d>& b) {
-    double m = 0;
-    for (size_t i = 0; i < a.size() && i < b.size(); ++i) m = std::max(m, (a[i] - b[i]).norm());
-    return m;
-}
 
 cv::Mat greyOf(const cv::Mat& frame) {
     cv::Mat g;
@@ -28,11 +21,27 @@ cv::Mat greyOf(const cv::Mat& frame) {
     return g;
 }
 
+CoverageOptions coverageFor(const GrayCodeSessionOptions& o) {
+    CoverageOptions c;
+    c.target = "board";
+    c.tiltDeg = o.tiltDeg;
+    c.depthRatio = o.depthRatio;
+    c.quarterPoints = o.quarterCorners;
+    c.sameDeg = o.newPoseDeg;
+    c.sameDepth = 1e9;  // a pose is new by its turn or by how far it moved, nearer or not
+    c.sameMoveM = o.newPoseM;
+    return c;
+}
+
 }  // namespace
 
 GrayCodeSession::GrayCodeSession(CameraModel camera, BoardSpec board, GrayCodeOptions code,
                                  GrayCodeSessionOptions options)
-    : camera_(std::move(camera)), board_(board), code_(code), options_(options), patterns_(grayCodePatterns(code)) {
+    : camera_(std::move(camera)), board_(board), code_(code), options_(options), patterns_(grayCodePatterns(code)),
+      still_(std::max(2, options.stillFrames), options.stillPx), coverage_(coverageFor(options)) {
+    options_.settleFrames = std::max(0, options_.settleFrames);
+    options_.maxPoses = std::max(3, options_.maxPoses);
+    options_.minPoses = std::clamp(options_.minPoses, 3, options_.maxPoses);
     guidance_ = "hold the printed board in the light, facing the camera";
 }
 
@@ -55,7 +64,7 @@ std::optional<std::vector<Eigen::Vector2d>> GrayCodeSession::findBoard(const cv:
     return c;
 }
 
-GrayCodeSession::BoardPose GrayCodeSession::poseOf(const std::vector<Eigen::Vector2d>& corners) const {
+CardPose GrayCodeSession::poseOf(const std::vector<Eigen::Vector2d>& corners) const {
     std::vector<cv::Point2f> c;
     for (const auto& p : corners) c.emplace_back(static_cast<float>(p.x()), static_cast<float>(p.y()));
     cv::Mat K(3, 3, CV_64F);
@@ -63,25 +72,29 @@ GrayCodeSession::BoardPose GrayCodeSession::poseOf(const std::vector<Eigen::Vect
         for (int j = 0; j < 3; ++j) K.at<double>(i, j) = camera_.K(i, j);
     const auto& d = camera_.distortion;
     const cv::Mat D = (cv::Mat_<double>(1, 5) << d.k1, d.k2, d.p1, d.p2, d.k3);
-    BoardPose pose;
-    cv::solvePnP(boardObjectPoints(board_.inner, board_.squareMetres), c, K, D, pose.rvec, pose.tvec);
+    cv::Mat rvec, tvec, Rm;
+    cv::solvePnP(boardObjectPoints(board_.inner, board_.squareMetres), c, K, D, rvec, tvec);
+    cv::Rodrigues(rvec, Rm);
+    CardPose pose;
+    for (int i = 0; i < 3; ++i)
+        for (int j = 0; j < 3; ++j) pose.R(i, j) = Rm.at<double>(i, j);
+    // The board's centre, as a card's pose has it.
+    const Eigen::Vector3d centre(0.5 * (board_.inner.width - 1) * board_.squareMetres,
+                                 0.5 * (board_.inner.height - 1) * board_.squareMetres, 0);
+    pose.t = pose.R * centre + Eigen::Vector3d(tvec.at<double>(0), tvec.at<double>(1), tvec.at<double>(2));
+    pose.plane.n = pose.R.col(2);
+    pose.plane.d = pose.plane.n.dot(pose.t);
+    if (pose.plane.d < 0) {
+        pose.plane.n = -pose.plane.n;
+        pose.plane.d = -pose.plane.d;
+    }
     return pose;
 }
 
-bool GrayCodeSession::novel(const BoardPose& pose) const {
-    const auto rotation = [](const cv::Mat& r) {
-        const Eigen::Vector3d w(r.at<double>(0), r.at<double>(1), r.at<double>(2));
-        const double a = w.norm();
-        return a < 1e-12 ? Eigen::Matrix3d::Identity() : Eigen::AngleAxisd(a, w / a).toRotationMatrix();
-    };
-    const Eigen::Matrix3d R = rotation(pose.rvec);
-    const Eigen::Vector3d t(pose.tvec.at<double>(0), pose.tvec.at<double>(1), pose.tvec.at<double>(2));
-    for (const BoardPose& p : taken_) {
-        const double deg = Eigen::AngleAxisd(R * rotation(p.rvec).transpose()).angle() * 180 / std::numbers::pi;
-        const Eigen::Vector3d tp(p.tvec.at<double>(0), p.tvec.at<double>(1), p.tvec.at<double>(2));
-        if (deg < options_.newPoseDeg && (t - tp).norm() < options_.newPoseM) return false;
-    }
-    return true;
+std::string GrayCodeSession::nextPose() const {
+    const auto want = missing();
+    if (!want.empty()) return "move the board to a new pose (" + want.front() + ")";
+    return "move the board to a new pose (" + std::to_string(std::max(1, options_.minPoses - poses())) + " more)";
 }
 
 ProCamStep GrayCodeSession::onFrame(const cv::Mat& frame) {
@@ -97,12 +110,8 @@ ProCamStep GrayCodeSession::onFrame(const cv::Mat& frame) {
             still_.clear();
             return advise("hold the printed board in the light, facing the camera");
         }
-        still_.push_back(*corners);
-        if (static_cast<int>(still_.size()) > options_.stillFrames) still_.erase(still_.begin());
-        if (static_cast<int>(still_.size()) < options_.stillFrames) return advise("board seen: hold it still");
-        for (const auto& c : still_)
-            if (largestMotion(c, still_.back()) > options_.stillPx) return advise("board seen: hold it still");
-        if (!novel(poseOf(*corners))) return advise("move the board to a new pose (turn it, nearer or farther)");
+        if (still_.push(*corners) != StillWatch::Verdict::Still) return advise("board seen: hold it still");
+        if (!coverage_.novel(poseOf(*corners))) return advise("pose taken: " + nextPose());
         start_ = *corners;
         capture_.clear();
         capture_.push_back(greyOf(frame));  // the sequence's white frame
@@ -135,17 +144,38 @@ ProCamStep GrayCodeSession::verify(const cv::Mat& frame) {
         guidance_ = "the board moved while the patterns played: hold it still";
         return {ProCamEvent::PoseDropped, guidance_};
     }
-    taken_.push_back(poseOf(start_));
+    coverage_.seen(poseOf(start_));
     taken_frames_ = std::move(capture_);
     capture_.clear();
-    const int left = options_.minPoses - poses();
-    if (left <= 0) {
-        complete_ = true;
-        guidance_ = "pose " + std::to_string(poses()) + " taken; enough poses, solving";
+    guidance_ = "pose captured: " + nextPose();
+    return {ProCamEvent::Captured, guidance_};
+}
+
+ProCamStep GrayCodeSession::addView(const std::optional<GrayCodeView>& view) {
+    if (complete_) return {};
+    int decoded = 0;
+    std::array<int, 4> quarters{0, 0, 0, 0};
+    if (view)
+        for (const auto& p : view->projector) {
+            if (!p) continue;
+            ++decoded;
+            ++quarters[static_cast<size_t>((2 * p->x() >= code_.width ? 1 : 0) + (2 * p->y() >= code_.height ? 2 : 0))];
+        }
+    if (decoded < options_.minCorners) {
+        guidance_ = "only " + std::to_string(decoded) +
+                    " corners of the board in the light: hold it nearer the middle of the picture";
+        return {ProCamEvent::PoseDropped, guidance_};
+    }
+    views_.push_back(*view);
+    coverage_.add(poseOf(view->camera), quarters);
+    const auto want = missing();
+    complete_ = poses() >= options_.maxPoses || (poses() >= options_.minPoses && want.empty());
+    std::string message = "pose " + std::to_string(poses()) + " taken (" + std::to_string(decoded) + " corners)";
+    if (complete_) {
+        guidance_ = message + "; enough poses, solving";
         return {ProCamEvent::Complete, guidance_};
     }
-    guidance_ = "pose " + std::to_string(poses()) + " taken; next: move the board to a new pose (" +
-                std::to_string(left) + " more)";
+    guidance_ = message + "; next: " + nextPose();
     return {ProCamEvent::PoseTaken, guidance_};
 }
 

@@ -1,12 +1,12 @@
 #include "vision/graycode_solve.hpp"
 
 #include <Eigen/Geometry>
-#include <Eigen/Cholesky>
 #include <algorithm>
 #include <cmath>
 #include <opencv2/calib3d.hpp>
 
 #include "vision/camera_calibration.hpp"
+#include "vision/levenberg_marquardt.hpp"
 
 namespace keystone::vision {
 
@@ -93,48 +93,17 @@ struct Joint {
         return r;
     }
 
-    // Levenberg-Marquardt, forward-difference Jacobian (some thousand
-    // residuals, under a hundred unknowns: dense normal equations).
-    Eigen::VectorXd refine(Eigen::VectorXd p, int iterations) const {
-        const long n = p.size();
-        Eigen::VectorXd r = residuals(p);
-        double cost = r.squaredNorm(), lambda = 1e-3;
-        for (int it = 0; it < iterations; ++it) {
-            Eigen::MatrixXd J(r.size(), n);
-            for (long j = 0; j < n; ++j) {
-                const double h = j < 4 ? 1e-4 * std::max(1.0, std::abs(p[j])) : 1e-7;
-                Eigen::VectorXd q = p;
-                q[j] += h;
-                J.col(j) = (residuals(q) - r) / h;
-            }
-            const Eigen::MatrixXd A = J.transpose() * J;
-            const Eigen::VectorXd g = J.transpose() * r;
-            bool improved = false;
-            for (int tries = 0; tries < 8 && !improved; ++tries) {
-                Eigen::MatrixXd M = A;
-                M.diagonal() += lambda * A.diagonal().cwiseMax(1e-12);
-                const Eigen::VectorXd d = M.ldlt().solve(-g);
-                if (!d.allFinite()) {
-                    lambda *= 10;
-                    continue;
-                }
-                const Eigen::VectorXd rn = residuals(p + d);
-                const double c = rn.squaredNorm();
-                if (c < cost) {
-                    const double gain = (cost - c) / cost;
-                    p += d;
-                    r = rn;
-                    cost = c;
-                    lambda = std::max(1e-9, lambda / 4);
-                    improved = true;
-                    if (gain < 1e-12) return p;
-                } else {
-                    lambda *= 10;
-                }
-            }
-            if (!improved) break;
-        }
-        return p;
+    // Some thousand residuals, under a hundred unknowns
+    // (vision/levenberg_marquardt.hpp).
+    Eigen::VectorXd refine(const Eigen::VectorXd& p, int iterations) const {
+        LevenbergMarquardtOptions o;
+        o.iterations = iterations;
+        o.minGain = 1e-12;
+        return levenbergMarquardt(
+            p, p.size(), [this](const Eigen::VectorXd& q) { return residuals(q); },
+            [](const Eigen::VectorXd& q, const Eigen::VectorXd& d) -> Eigen::VectorXd { return q + d; },
+            [](const Eigen::VectorXd& q, Eigen::Index j) { return j < 4 ? 1e-4 * std::max(1.0, std::abs(q[j])) : 1e-7; },
+            o);
     }
 };
 

@@ -23,6 +23,7 @@
 #include <string>
 #include <vector>
 
+#include "vision/pose_coverage.hpp"
 #include "vision/procam_solve.hpp"
 
 namespace keystone::vision {
@@ -48,6 +49,7 @@ enum class ProCamEvent {
     PoseTaken,  // a pose was kept
     PoseDropped,  // a pose was not kept (message says why)
     Complete,   // enough poses: solve
+    Captured,   // (Gray code) a pose's sequence is in: its frames are to be decoded
 };
 
 struct ProCamStep {
@@ -55,34 +57,46 @@ struct ProCamStep {
     std::string message;
 };
 
-class ProCamSession {
+// What the daemon drives, whichever the method: it shows pattern(),
+// feeds the camera frames that follow, and reports the rest.
+class ProjectorSession {
+public:
+    virtual ~ProjectorSession() = default;
+    // What the projector should show now (BGR8, projector size).
+    virtual const cv::Mat& pattern() const = 0;
+    // One camera frame (BGR8, camera size), taken after pattern() was shown.
+    virtual ProCamStep onFrame(const cv::Mat& frame) = 0;
+    virtual int poses() const = 0;
+    virtual std::vector<std::string> missing() const = 0;
+    virtual const std::string& guidance() const = 0;
+    virtual const CameraModel& camera() const = 0;
+};
+
+class ProCamSession final : public ProjectorSession {
 public:
     ProCamSession(CameraModel camera, CrossGrid grid, Eigen::Vector2d cardSize, ProCamSessionOptions options);
 
-    // What the projector should show now (BGR8, projector size).
-    const cv::Mat& pattern() const { return patterns_[static_cast<size_t>(shown_)]; }
-    // One camera frame (BGR8, camera size), taken after pattern() was shown.
-    ProCamStep onFrame(const cv::Mat& frame);
+    const cv::Mat& pattern() const override { return patterns_[static_cast<size_t>(shown_)]; }
+    ProCamStep onFrame(const cv::Mat& frame) override;
 
     const std::vector<ProCamView>& views() const { return views_; }
     // Per kept pose, its frames in calibrationPatterns' order and the
     // closing white frame (keepFrames).
     const std::vector<std::vector<cv::Mat>>& frames() const { return frames_; }
-    int poses() const { return static_cast<int>(views_.size()); }
+    int poses() const override { return static_cast<int>(views_.size()); }
     bool complete() const { return complete_; }
     // What the coverage still lacks, as advice ("left edge nearer", ...).
-    std::vector<std::string> missing() const;
+    std::vector<std::string> missing() const override;
     // The advice now: what to do next.
-    const std::string& guidance() const { return guidance_; }
+    const std::string& guidance() const override { return guidance_; }
     const CrossGrid& grid() const { return grid_; }
-    const CameraModel& camera() const { return camera_; }
+    const CameraModel& camera() const override { return camera_; }
     const Eigen::Vector2d& cardSize() const { return cardSize_; }
 
 private:
     enum class Phase { Looking, Capturing, Verifying };
     ProCamStep advise(const std::string& message);
     void show(int pattern);
-    bool novel(const CardPose& pose) const;
     ProCamStep verify(const cv::Mat& frame);
 
     CameraModel camera_;
@@ -93,11 +107,11 @@ private:
     int shown_ = 0;  // index into patterns_
     int skip_ = 0;   // frames still to let pass before one shows pattern()
     Phase phase_ = Phase::Looking;
-    std::vector<Quad2> still_;     // the card's corners over the last frames
+    StillWatch still_;             // the card's corners over the last frames
     Quad2 start_{};                // the first white frame's corners of the pose being captured
     std::vector<cv::Mat> capture_;
     std::vector<ProCamView> views_;
-    std::vector<CardPose> taken_;
+    PoseCoverage coverage_;        // the poses taken
     std::vector<std::vector<cv::Mat>> frames_;
     std::string guidance_;
     bool complete_ = false;

@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 
+#include "vision/levenberg_marquardt.hpp"
 #include "vision/projection_matrix.hpp"
 
 namespace keystone::vision {
@@ -97,52 +98,17 @@ Eigen::VectorXd residuals(const CameraModel& camera, const Eigen::Vector2d& card
     return r;
 }
 
-// Levenberg-Marquardt with a forward-difference Jacobian (a few hundred
-// residuals and some 80 unknowns: dense is fine).
+// A few hundred residuals and some 80 unknowns
+// (vision/levenberg_marquardt.hpp).
 State refine(const CameraModel& camera, const Eigen::Vector2d& cardSize, const std::vector<ProCamView>& views,
-             const std::vector<Fitted>& fitted, State s, int iterations) {
-    const int n = s.size();
-    Eigen::VectorXd step(n);
-    for (int j = 0; j < n; ++j) step[j] = j < 4 ? 1e-4 : 1e-7;
-    Eigen::VectorXd r = residuals(camera, cardSize, views, fitted, s);
-    double cost = r.squaredNorm();
-    double lambda = 1e-3;
-    for (int it = 0; it < iterations; ++it) {
-        Eigen::MatrixXd J(r.size(), n);
-        for (int j = 0; j < n; ++j) {
-            Eigen::VectorXd d = Eigen::VectorXd::Zero(n);
-            d[j] = step[j];
-            J.col(j) = (residuals(camera, cardSize, views, fitted, apply(s, d)) - r) / step[j];
-        }
-        const Eigen::MatrixXd A = J.transpose() * J;
-        const Eigen::VectorXd g = J.transpose() * r;
-        bool improved = false;
-        for (int tries = 0; tries < 8 && !improved; ++tries) {
-            Eigen::MatrixXd M = A;
-            M.diagonal() += lambda * A.diagonal().cwiseMax(1e-12);
-            const Eigen::VectorXd delta = M.ldlt().solve(-g);
-            if (!delta.allFinite()) {
-                lambda *= 10;
-                continue;
-            }
-            const State next = apply(s, delta);
-            const Eigen::VectorXd rn = residuals(camera, cardSize, views, fitted, next);
-            const double c = rn.squaredNorm();
-            if (c < cost) {
-                const double gain = (cost - c) / cost;
-                s = next;
-                r = rn;
-                cost = c;
-                lambda = std::max(1e-9, lambda / 4);
-                improved = true;
-                if (gain < 1e-10) return s;
-            } else {
-                lambda *= 10;
-            }
-        }
-        if (!improved) break;
-    }
-    return s;
+             const std::vector<Fitted>& fitted, const State& s, int iterations) {
+    LevenbergMarquardtOptions o;
+    o.iterations = iterations;
+    o.minGain = 1e-10;
+    return levenbergMarquardt(
+        s, s.size(), [&](const State& x) { return residuals(camera, cardSize, views, fitted, x); },
+        [](const State& x, const Eigen::VectorXd& d) { return apply(x, d); },
+        [](const State&, Eigen::Index j) { return j < 4 ? 1e-4 : 1e-7; }, o);
 }
 
 bool heldOutCross(int index, size_t view, int every) {

@@ -1,8 +1,9 @@
 // The live Gray code calibration's state machine (vision/graycode_session.hpp)
 // closed loop on the simulated rig: a person who holds the printed board
 // at rest at one placement after another, moving on when a pose is taken,
-// and once moving it while the patterns play; each pose taken is decoded as
-// a worker would, and the solve checked against the rig's truth.
+// and once moving it while the patterns play; each pose captured is decoded
+// as a worker would and handed back, until the poses cover what the session
+// wants, and the solve checked against the rig's truth.
 #include <gtest/gtest.h>
 
 #include <cstdio>
@@ -28,14 +29,13 @@ TEST(GrayCodeLiveSession, TakesStillPosesDropsAMovedOneAndSolves) {
     so.settleFrames = 0;  // the simulated camera sees a pattern in the next frame
     kv::GrayCodeSession session(truth.camera, person.board, code, so);
 
-    std::vector<kv::GrayCodeView> views;
     size_t placement = 0;
     int dropped = 0, frames = 0, capturedFrames = 0;
     bool moveDuringCapture = true;  // at the third pose, the board moves mid-sequence
     int sinceCapture = -1;
     std::optional<ks::Rig> posed;  // the rig with the board where the person holds it
     size_t posedAt = ~size_t{0};
-    while (!session.complete() && frames < 700 && placement < person.card.placements.size()) {
+    while (!session.complete() && frames < 900 && placement < person.card.placements.size()) {
         if (placement != posedAt) {
             posed = ks::heldTargetRig(rig, person, ks::HeldTarget::PrintedBoard, placement, 3);
             posedAt = placement;
@@ -51,19 +51,26 @@ TEST(GrayCodeLiveSession, TakesStillPosesDropsAMovedOneAndSolves) {
             moveDuringCapture = false;
         }
         if (step.event == kv::ProCamEvent::PoseDropped) ++dropped;
-        if (step.event == kv::ProCamEvent::PoseTaken || step.event == kv::ProCamEvent::Complete) {
+        EXPECT_NE(step.event, kv::ProCamEvent::PoseTaken);  // only once decoded
+        if (step.event == kv::ProCamEvent::Captured) {
+            // Decoded at once here; the daemon does it on its worker.
             const std::vector<cv::Mat> taken = session.takeFrames();
             EXPECT_EQ(static_cast<int>(taken.size()), code.frameCount());
             capturedFrames += static_cast<int>(taken.size());
-            if (auto v = kv::grayCodeView(taken, truth.camera, person.board, code)) views.push_back(*v);
             EXPECT_TRUE(session.takeFrames().empty());
+            const kv::ProCamStep kept = session.addView(kv::grayCodeView(taken, truth.camera, person.board, code));
+            std::printf("  %s\n", kept.message.c_str());
+            EXPECT_TRUE(kept.event == kv::ProCamEvent::PoseTaken || kept.event == kv::ProCamEvent::Complete)
+                << kept.message;
             ++placement;
         }
     }
     ASSERT_TRUE(session.complete()) << frames << " frames, " << session.poses() << " poses";
-    EXPECT_EQ(session.poses(), 8);
+    EXPECT_GE(session.poses(), 8);
+    EXPECT_LE(session.poses(), 12);
+    EXPECT_TRUE(session.missing().empty() || session.poses() == 12);
     EXPECT_EQ(dropped, 1);
-    ASSERT_EQ(views.size(), 8u);
+    const std::vector<kv::GrayCodeView>& views = session.views();
     std::string why;
     const auto sol = kv::solveGrayCode(truth.camera, code.width, code.height, person.board, views, {}, &why);
     ASSERT_TRUE(sol) << why;
