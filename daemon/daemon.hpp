@@ -158,6 +158,17 @@ private:
     void liveFailed(uint64_t client, const std::string& what, nlohmann::json failedEvent, const std::string& error);
     void liveStored(uint64_t client, nlohmann::json storedEvent, nlohmann::json figures, const std::string& logText);
     void liveWorkerFull(uint64_t client, const std::string& what);
+    // A projector calibration stored: the daemon tracks with the new pair.
+    void liveAdopt(const vision::ProCamPair& pair);
+    // `calibrate projector` with the Gray code
+    // (daemon/live_graycode_calibration.cpp): each pose captured is decoded
+    // on the worker and handed back to the session.
+    std::optional<nlohmann::json> startLiveGrayCode(const Request& request, std::unique_ptr<LiveCalibration> live,
+                                                    cv::Size projector);
+    void liveGrayCodeCaptured();
+    void liveGrayCodeDecoded(uint64_t session, const std::optional<vision::GrayCodeView>& view,
+                             std::shared_ptr<std::vector<cv::Mat>> frames);
+    void solveLiveGrayCode();
     // The calibration check and `calibrate refine`
     // (daemon/calibration_refine.cpp).
     void driftStatus(nlohmann::json& j) const;

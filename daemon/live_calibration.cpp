@@ -1,4 +1,5 @@
-// `calibrate projector` and `calibrate abort` (daemon/live_calibration.hpp).
+// `calibrate projector` and `calibrate abort` (daemon/live_calibration.hpp);
+// the Gray code's own part is daemon/live_graycode_calibration.cpp.
 #include "daemon/live_calibration.hpp"
 
 #include <cmath>
@@ -8,6 +9,7 @@
 #include "daemon/dir_files.hpp"
 #include "daemon/trace.hpp"
 #include "drivers/calibration_store.hpp"
+#include "drivers/camera_keys.hpp"
 #include "vision/procam_captures.hpp"
 
 #include <opencv2/imgcodecs.hpp>
@@ -44,6 +46,7 @@ vision::CrossGrid crossGridFor(int width, int height) {
 
 nlohmann::json procamSolutionJson(const vision::ProCamSolution& s) {
     return {
+        {"method", "crosses"},
         {"poses", s.views},
         {"points", s.points},
         {"outliers", s.outliers},
@@ -58,6 +61,58 @@ nlohmann::json procamSolutionJson(const vision::ProCamSolution& s) {
         {"t", matrixJson(s.pair.t)},
         {"G", matrixJson(s.G)},
     };
+}
+
+nlohmann::json grayCodeSolutionJson(const vision::GrayCodeSolution& s) {
+    return {
+        {"method", "graycode"},
+        {"poses", s.views},
+        {"points", s.points},
+        {"held_out", s.heldOut},
+        {"held_out_mean_px", s.heldOutMeanPx},
+        {"held_out_rms_px", s.heldOutRmsPx},
+        {"held_out_max_px", s.heldOutMaxPx},
+        {"projector_rms_px", s.projectorRmsPx},
+        {"stereo_rms_px", s.stereoRmsPx},
+        {"fit_rms_px", s.fitRmsPx},
+        {"projector_matrix", matrixJson(s.pair.projector.K)},
+        {"R", matrixJson(s.pair.R)},
+        {"t", matrixJson(s.pair.t)},
+        {"G", matrixJson(s.G)},
+    };
+}
+
+void writeProjectorRecording(int dirFd, const std::string& label, const std::vector<std::vector<cv::Mat>>& frames,
+                             const std::string& procamYml) {
+    for (size_t p = 0; p < frames.size(); ++p)
+        for (size_t f = 0; f < frames[p].size(); ++f) {
+            std::vector<uchar> png;
+            if (!cv::imencode(".png", frames[p][f], png))
+                throw std::runtime_error("Failed to encode a frame for " + label);
+            writeAtAtomic(dirFd, vision::procamFrameName(static_cast<int>(p), static_cast<int>(f)),
+                          std::string_view(reinterpret_cast<const char*>(png.data()), png.size()), label, false);
+        }
+    writeAtAtomic(dirFd, "procam.yml", procamYml, label);
+    syncDirectory(dirFd, label);
+}
+
+std::string heldOutRefusal(const char* points, double meanPx, double maxError) {
+    if (meanPx <= maxError) return {};
+    char line[160];
+    std::snprintf(line, sizeof line,
+                  "held-out %s back-project %.3f px off on average, above calibration.max_error_px %.3f", points,
+                  meanPx, maxError);
+    return line;
+}
+
+nlohmann::json projectorStepEvent(const vision::ProCamStep& step, const vision::ProjectorSession& session) {
+    static const char* const kStages[] = {"none",         "guidance", "capturing", "pose_taken",
+                                          "pose_dropped", "complete", "captured"};
+    nlohmann::json e = event("projector", kStages[static_cast<int>(step.event)]);
+    e["message"] = step.message;
+    e["poses"] = session.poses();
+    e["missing"] = session.missing();
+    return e;
 }
 
 std::optional<nlohmann::json> Daemon::calibrateLive(const Request& request, RequestContext& context) {
@@ -108,6 +163,7 @@ std::optional<nlohmann::json> Daemon::calibrateLive(const Request& request, Requ
         if (!projector.empty()) live->dark = cv::Mat(projector, CV_8UC3, cv::Scalar::all(0));
         return startLiveCamera(request, context, std::move(live));
     }
+    if (request.method == "graycode") return startLiveGrayCode(request, std::move(live), projector);
     vision::ProCamSessionOptions o;
     o.settleFrames = config_.calibrationSettleFrames;
     // Eight poses at least, whatever the coverage: on a 320x240 camera six
@@ -123,6 +179,7 @@ std::optional<nlohmann::json> Daemon::calibrateLive(const Request& request, Requ
     // then depend on how long the daemon ran before.
     if (sim_) sim_->restartScript();
     nlohmann::json e = event("projector", "started");
+    e["method"] = "crosses";
     e["card"] = {request.cardWidth, request.cardHeight};
     e["crosses"] = grid.count();
     e["message"] = live_->procam->guidance();
@@ -137,18 +194,15 @@ std::optional<nlohmann::json> Daemon::calibrateLive(const Request& request, Requ
 
 void Daemon::liveFrame(const drivers::Frame& frame) {
     if (live_ && !live_->solving && live_->camera) liveCameraFrame(frame);
-    if (!live_ || live_->solving || !live_->procam) return;
-    const auto& cam = live_->procam->camera();
+    vision::ProjectorSession* session = live_ ? live_->projector() : nullptr;
+    if (!session || live_->solving) return;
+    const auto& cam = session->camera();
     if (frame.image.cols != cam.width || frame.image.rows != cam.height || frame.image.type() != CV_8UC3) return;
     ++live_->frames;
-    const vision::ProCamStep step = live_->procam->onFrame(frame.image);
+    const vision::ProCamStep step = session->onFrame(frame.image);
     if (step.event == vision::ProCamEvent::None) return;
-    static const char* const kStages[] = {"none", "guidance", "capturing", "pose_taken", "pose_dropped", "complete"};
-    nlohmann::json e = event("projector", kStages[static_cast<int>(step.event)]);
-    e["message"] = step.message;
-    e["poses"] = live_->procam->poses();
-    e["missing"] = live_->procam->missing();
-    server_->broadcast(e);
+    server_->broadcast(projectorStepEvent(step, *session));
+    if (step.event == vision::ProCamEvent::Captured) liveGrayCodeCaptured();
     if (step.event == vision::ProCamEvent::Complete) solveLive();
 }
 
@@ -160,8 +214,8 @@ bool Daemon::liveOutput(ProjectorFrame& out) {
         out.map.reset();
         return true;
     }
-    if (!live_ || live_->solving || !live_->procam) return false;
-    showUnwarped(live_->procam->pattern(), out);
+    if (!live_ || live_->solving || !live_->projector()) return false;
+    showUnwarped(live_->projector()->pattern(), out);
     out.map.reset();
     return true;
 }
@@ -170,10 +224,11 @@ void Daemon::liveStatus(nlohmann::json& j) const {
     if (!live_) return;
     j["calibrating"] = live_->what;
     nlohmann::json p = {{"what", live_->what}, {"solving", live_->solving}, {"frames", live_->frames}};
-    if (live_->procam) {
-        p["poses"] = live_->procam->poses();
-        p["guidance"] = live_->procam->guidance();
-        p["missing"] = live_->procam->missing();
+    if (const vision::ProjectorSession* session = live_->projector()) {
+        p["method"] = live_->method();
+        p["poses"] = session->poses();
+        p["guidance"] = session->guidance();
+        p["missing"] = session->missing();
     }
     if (live_->camera) {
         p["views"] = live_->camera->viewCount();
@@ -184,6 +239,7 @@ void Daemon::liveStatus(nlohmann::json& j) const {
 }
 
 void Daemon::solveLive() {
+    if (live_->graycode) return solveLiveGrayCode();
     live_->solving = true;
     server_->broadcast(event(live_->what, "solving"));
     const vision::CameraModel camera = live_->procam->camera();
@@ -203,33 +259,16 @@ void Daemon::solveLive() {
         try {
             if (recordDir) {
                 // The session first: a failed solve is worth a look offline.
-                for (size_t p = 0; p < frames.size(); ++p)
-                    for (size_t f = 0; f < frames[p].size(); ++f) {
-                        std::vector<uchar> png;
-                        if (!cv::imencode(".png", frames[p][f], png))
-                            throw std::runtime_error("Failed to encode a frame for " + recordLabel);
-                        writeAtAtomic(recordDir->get(), vision::procamFrameName(static_cast<int>(p), static_cast<int>(f)),
-                                      std::string_view(reinterpret_cast<const char*>(png.data()), png.size()),
-                                      recordLabel, false);
-                    }
                 vision::ProCamRecording rec{camera, grid, card, static_cast<int>(frames.size())};
-                writeAtAtomic(recordDir->get(), "procam.yml", vision::serializeProCamRecording(rec), recordLabel);
-                syncDirectory(recordDir->get(), recordLabel);
+                writeProjectorRecording(recordDir->get(), recordLabel, frames, vision::serializeProCamRecording(rec));
             }
             std::string why;
             solution = vision::solveProCam(camera, grid, card, views, {}, &why);
-            if (!solution) {
+            if (!solution)
                 error = why;
-            } else if (!(solution->heldOutMeanPx <= maxError)) {
-                char line[160];
-                std::snprintf(line, sizeof line,
-                              "held-out crosses back-project %.3f px off on average, above calibration.max_error_px "
-                              "%.3f",
-                              solution->heldOutMeanPx, maxError);
-                error = line;
-            } else {
-                drivers::saveCalibrationFile(path, solution->pair);
-            }
+            else
+                error = heldOutRefusal("crosses", solution->heldOutMeanPx, maxError);
+            if (error.empty()) drivers::savePairKeys(path, solution->pair);
         } catch (const std::exception& e) {
             error = e.what();
         }
@@ -240,13 +279,7 @@ void Daemon::solveLive() {
                 liveFailed(client, what, event(what, "failed"), error);
                 return;
             }
-            pair_ = solution->pair;
-            cameraOnly_.reset();
-            calibrationProblem_.clear();
-            calibrationUnreadable_ = false;
-            startTracker();
-            prewarp_.reset();
-            plane_.reset();
+            liveAdopt(solution->pair);
             nlohmann::json figures = procamSolutionJson(*solution);
             figures["file"] = path;
             if (!recordLabel.empty()) figures["recorded"] = recordLabel;
@@ -259,6 +292,16 @@ void Daemon::solveLive() {
         };
     };
     if (!worker_->post(std::move(job), /*reserved=*/true)) liveWorkerFull(client, "projector");
+}
+
+void Daemon::liveAdopt(const vision::ProCamPair& pair) {
+    pair_ = pair;
+    cameraOnly_.reset();
+    calibrationProblem_.clear();
+    calibrationUnreadable_ = false;
+    startTracker();
+    prewarp_.reset();
+    plane_.reset();
 }
 
 void Daemon::liveFailed(uint64_t client, const std::string& what, nlohmann::json failedEvent,

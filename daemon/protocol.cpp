@@ -110,8 +110,10 @@ const char* toString(ContentKind k) {
 
 namespace {
 
-// calibrate projector {"card": [w, h]}, camera {"inner": [cols, rows],
-// "square": metres}, both with an optional "dir" (and "fd"), abort {}.
+// calibrate projector {"method": "graycode", "inner": [cols, rows],
+// "square": metres} or {"method": "crosses", "card": [w, h]} (no method:
+// a card says the crosses), camera {"inner": [cols, rows], "square":
+// metres}, each with an optional "dir" (and "fd"), abort {}.
 ParseResult parseLiveCalibration(const json& j, const std::string& cmd, Request request) {
     const auto number = [&](const json& v, double lo, double hi, double* out) {
         if (!v.is_number()) return false;
@@ -133,28 +135,44 @@ ParseResult parseLiveCalibration(const json& j, const std::string& cmd, Request 
         return std::nullopt;
     };
     if (request.calibrate == "projector") {
-        if (auto e = onlyKeys(j, cmd, {"what", "card", "dir", "fd"})) return *e;
+        if (auto e = onlyKeys(j, cmd, {"what", "method", "card", "inner", "square", "dir", "fd"})) return *e;
         if (auto e = recordDir()) return *e;
-        const auto it = j.find("card");
-        if (it == j.end()) return bad("'calibrate' 'projector' needs 'card': [width, height] in metres");
-        if (!it->is_array() || it->size() != 2 || !number((*it)[0], 0.05, 3.0, &request.cardWidth) ||
-            !number((*it)[1], 0.05, 3.0, &request.cardHeight))
-            return bad("'card' must be [width, height], metres, 0.05 .. 3 each");
-        return request;
+        // Without a method: a card says the crosses, else the Gray code.
+        if (const auto m = j.find("method"); m != j.end()) {
+            if (!m->is_string() || (*m != "graycode" && *m != "crosses"))
+                return bad("'method' must be \"graycode\" or \"crosses\"");
+            request.method = m->get<std::string>();
+        } else {
+            request.method = j.contains("card") ? "crosses" : "graycode";
+        }
+        if (request.method == "graycode") {
+            if (j.contains("card")) return bad("'card' belongs to the crosses; the Gray code takes 'inner' and 'square'");
+        } else {
+            if (j.contains("inner") || j.contains("square"))
+                return bad("'inner' and 'square' belong to the Gray code; the crosses take 'card'");
+            const auto it = j.find("card");
+            if (it == j.end()) return bad("'calibrate' 'projector' with the crosses needs 'card': [width, height] in metres");
+            if (!it->is_array() || it->size() != 2 || !number((*it)[0], 0.05, 3.0, &request.cardWidth) ||
+                !number((*it)[1], 0.05, 3.0, &request.cardHeight))
+                return bad("'card' must be [width, height], metres, 0.05 .. 3 each");
+            return request;
+        }
+    } else {
+        if (auto e = onlyKeys(j, cmd, {"what", "inner", "square", "dir", "fd"})) return *e;
+        if (auto e = recordDir()) return *e;
     }
-    if (auto e = onlyKeys(j, cmd, {"what", "inner", "square", "dir", "fd"})) return *e;
-    if (auto e = recordDir()) return *e;
+    const std::string what = "'calibrate' '" + request.calibrate + "'";
     const auto inner = j.find("inner");
     if (inner == j.end() || !inner->is_array() || inner->size() != 2 || !(*inner)[0].is_number_integer() ||
         !(*inner)[1].is_number_integer())
-        return bad("'calibrate' 'camera' needs 'inner': [cols, rows]");
+        return bad(what + " needs 'inner': [cols, rows]");
     const int64_t cols = (*inner)[0].get<int64_t>(), rows = (*inner)[1].get<int64_t>();
     if (cols < 3 || rows < 3 || cols > 200 || rows > 200) return bad("'inner' must be 3..200 each way");
     request.innerCols = static_cast<int>(cols);
     request.innerRows = static_cast<int>(rows);
     const auto square = j.find("square");
     if (square == j.end() || !number(*square, 1e-3, 1.0, &request.squareMetres))
-        return bad("'calibrate' 'camera' needs 'square': the board's square in metres, 0.001 .. 1");
+        return bad(what + " needs 'square': the board's square in metres, 0.001 .. 1");
     return request;
 }
 

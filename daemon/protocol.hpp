@@ -54,8 +54,11 @@ struct Request {
     // frame, triangulated, for a virtual viewer this far out (0: configured).
     bool triangulate = false;
     double viewerDistanceM = 0;
-    // Calibrate projector: the card's size, metres. Calibrate camera: the
-    // board's square, metres (with innerCols x innerRows).
+    // Calibrate projector: the method ("graycode" over a printed board,
+    // "crosses" on a card) and the card's size, metres. Calibrate camera
+    // and the Gray code: the board's square, metres (with innerCols x
+    // innerRows).
+    std::string method;
     double cardWidth = 0, cardHeight = 0;
     double squareMetres = 0;
     // "fd": true - the file (Content) or directory (Snapshot, Record start)

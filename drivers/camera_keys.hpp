@@ -1,7 +1,8 @@
 // The camera's keys of calibration.yml (CONVENTIONS.md) written into an
 // existing file: camera_width, camera_height, camera_matrix and
 // camera_distortion replaced, every other key kept in its order. Used by
-// keystone-tool calibrate-camera and the daemon's live camera calibration.
+// keystone-tool calibrate-camera and the daemon's live camera calibration;
+// the whole pair's keys so by the daemon's projector calibration.
 #pragma once
 
 #include <string>
@@ -20,5 +21,10 @@ std::string mergeCameraKeys(const std::string& existing, const std::string& path
 // file or the new one, never a torn one. Throws std::runtime_error naming
 // the path; on a failure the file is as it was.
 void saveCameraKeys(const std::string& path, const vision::CameraModel& camera);
+
+// The same for the whole pair (`calibrate projector`): every key of
+// calibration.yml written, the file's other keys kept in their order.
+std::string mergePairKeys(const std::string& existing, const std::string& path, const vision::ProCamPair& pair);
+void savePairKeys(const std::string& path, const vision::ProCamPair& pair);
 
 }  // namespace keystone::drivers

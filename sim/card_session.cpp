@@ -34,6 +34,13 @@ CardSession defaultCardSession() {
     return s;
 }
 
+CardSession printedBoardSession() {
+    CardSession s = defaultCardSession();
+    s.cardSize = {(kPrintedBoardCols + 3) * kPrintedBoardSquare, (kPrintedBoardRows + 3) * kPrintedBoardSquare};
+    s.holdSeconds = 1.6;
+    return s;
+}
+
 Pose cardSessionWall() {
     Pose wall;
     wall.R = Eigen::Matrix3d::Identity();

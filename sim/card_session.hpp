@@ -38,6 +38,15 @@ struct CardSession {
 // spread over the picture.
 CardSession defaultCardSession();
 
+// The Gray code session (sim scenario "graycode"): a printed checkerboard
+// of 7x5 inner corners of 55 mm (its paper 0.55 x 0.44 m, corners far
+// enough apart for a 320x240 camera) at the default session's
+// placements, held 1.6 s at each (the 36 patterns, with settle_frames 0,
+// take 1.3 s), with the same tremor.
+CardSession printedBoardSession();
+inline constexpr int kPrintedBoardCols = 7, kPrintedBoardRows = 5;
+inline constexpr double kPrintedBoardSquare = 0.055;
+
 // The rig's pose (wall in the camera frame) for the session: the wall 3 m
 // ahead, facing the camera.
 Pose cardSessionWall();

@@ -180,6 +180,12 @@ Motion motionFor(const std::string& name, uint64_t seed) {
                     s.C = Eigen::Vector3d(0, 0, -3.0);
                     return s;
                 }, 3.0, 0, 0};
+    if (name == "graycode")
+        return {name, static_cast<int>(std::lround(printedBoardSession().seconds() * 30)), [](double) {
+                    RigState s;
+                    s.C = Eigen::Vector3d(0, 0, -3.0);
+                    return s;
+                }, 3.0, 0, 0};
     if (name == "board")
         return {name, static_cast<int>(std::lround(defaultBoardSession().seconds() * 30)), [](double) {
                     RigState s;
@@ -248,7 +254,7 @@ std::vector<std::string> scenarioNames() {
     return {"still", "sweep", "distance", "tremor", "pan", "handheld", "cylinder", "heightfield", "hold"};
 }
 
-std::vector<std::string> calibrationScenarioNames() { return {"card", "board", "screen"}; }
+std::vector<std::string> calibrationScenarioNames() { return {"card", "graycode", "board", "screen"}; }
 
 Scenario makeScenario(const std::string& name, const ScenarioOptions& options) {
     if (options.frames < 0) throw std::invalid_argument("scenario frames must be >= 0");
@@ -308,6 +314,20 @@ Scenario makeScenario(const std::string& name, const ScenarioOptions& options) {
         // short exposure that blurs it while it is carried.
         const CardSession session = defaultCardSession();
         look.cardSize = session.cardSize;
+        look.cardMotion = cardMotion(session, pair, options.seed);
+        look.wallAlbedoScale = 0.15;
+        look.pictureFrame = false;
+        look.doorEdge = false;
+        optics.exposureMs = 8;
+        optics.timeSamples = 4;
+    }
+    if (name == "graycode") {
+        // The Gray code session (sim/card_session.hpp): the card
+        // session's, with a printed checkerboard held longer at each pose.
+        const CardSession session = printedBoardSession();
+        look.cardSize = session.cardSize;
+        look.cardChecker = {kPrintedBoardCols + 1, kPrintedBoardRows + 1};
+        look.cardSquare = kPrintedBoardSquare;
         look.cardMotion = cardMotion(session, pair, options.seed);
         look.wallAlbedoScale = 0.15;
         look.pictureFrame = false;

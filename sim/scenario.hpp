@@ -68,7 +68,9 @@ struct Scenario {
 // and a slow drift: the operating envelope's base, its distance and angles
 // set by the geometry knobs), "card" (the rig still before a dark wall, a
 // white card held at 12 poses in the projection: the projector-camera
-// calibration session of sim/card_session.hpp), "board" (the same rig, a
+// calibration session of sim/card_session.hpp), "graycode" (the same, a
+// printed checkerboard held 1.6 s at each of those poses: the Gray code
+// calibration), "board" (the same rig, a
 // printed checkerboard held by hand in front of the camera at 14 poses: the
 // camera calibration session of sim/card_session.hpp), "screen" (the rig still
 // on a table 2.2 m before a plain concave screen, a cylinder of r = 1.6 m: the
@@ -83,7 +85,7 @@ Scenario makeScenario(const std::string& name, const ScenarioOptions& options);
 void setCaptureTiming(Scenario& scene, double dropFraction, double jitterMs, uint64_t seed);
 // The tracking scenarios (every name but the calibration sessions).
 std::vector<std::string> scenarioNames();
-// The calibration sessions ("card", "board", "screen"): not wall tracking, so the tracking
+// The calibration sessions ("card", "graycode", "board", "screen"): not wall tracking, so the tracking
 // suites that loop over scenarioNames() leave them out.
 std::vector<std::string> calibrationScenarioNames();
 

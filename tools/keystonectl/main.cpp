@@ -56,7 +56,11 @@ void usage(FILE* out) {
                  "                                no viewer camera: the board's own calibrated camera and\n"
                  "                                projector triangulate the board on the surface; the map is\n"
                  "                                right for a viewer M metres out on the surface's axis\n"
-                 "  calibrate projector --card WxH [--record DIR]\n"
+                 "  calibrate projector --inner COLSxROWS --square METRES [--method graycode] [--record DIR]\n"
+                 "                                play a Gray code onto a printed checkerboard held at several\n"
+                 "                                poses, calibrate the projector against the camera (the default\n"
+                 "                                method: the more accurate)\n"
+                 "  calibrate projector --card WxH [--method crosses] [--record DIR]\n"
                  "                                project crosses onto a card of W x H metres held at several\n"
                  "                                poses; prints the guidance; solves and stores calibration.yml\n"
                  "                                (--record keeps the session for keystone-tool calibrate-procam)\n"
@@ -290,6 +294,11 @@ void printHuman(const std::string& cmd, const json& r) {
         std::printf("%s\n", r.value("mode", "?").c_str());
     } else if (cmd == "calibrate" && r.contains("aborted")) {
         std::printf("%s calibration aborted\n", r["aborted"].get<std::string>().c_str());
+    } else if (cmd == "calibrate" && r.value("method", "") == "graycode") {
+        std::printf("projector calibrated from %d poses (%d board corners, Gray code): held-out corners back-project "
+                    "%.3f px mean, %.3f px max; fit %.3f px RMS; stored in %s\n",
+                    r.value("poses", 0), r.value("points", 0), r.value("held_out_mean_px", 0.0),
+                    r.value("held_out_max_px", 0.0), r.value("fit_rms_px", 0.0), r.value("file", "?").c_str());
     } else if (cmd == "calibrate" && r.contains("held_out_mean_px")) {
         std::printf("projector calibrated from %d poses (%d crosses): held-out crosses back-project %.3f px mean, "
                     "%.3f px max; fit %.3f camera px RMS; stored in %s\n",
@@ -338,6 +347,27 @@ void printEvent(const json& e) {
     std::fflush(stdout);
 }
 
+// A printed board's --inner COLSxROWS and --square METRES into the request
+// ("inner", "square"); false, with a message, when either is missing or bad.
+bool boardArguments(const char* command, const std::string& inner, const std::string& square, json& request) {
+    int cols = 0, rows = 0;
+    char x = 0, extra = 0;
+    if (std::sscanf(inner.c_str(), "%d%c%d%c", &cols, &x, &rows, &extra) != 3 || x != 'x' || cols < 3 || rows < 3) {
+        std::fprintf(stderr, "keystonectl: %s needs --inner COLSxROWS, the board's inner corners, e.g. 9x6\n",
+                     command);
+        return false;
+    }
+    double side = 0;
+    if (std::sscanf(square.c_str(), "%lf%c", &side, &extra) != 1 || !(side > 0)) {
+        std::fprintf(stderr, "keystonectl: %s needs --square METRES, the side of one printed square, e.g. 0.025\n",
+                     command);
+        return false;
+    }
+    request["inner"] = {cols, rows};
+    request["square"] = side;
+    return true;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -347,7 +377,7 @@ int main(int argc, char** argv) {
     bool timeoutGiven = false;
     double retry = 2;
     long count = -1;
-    std::string image, inner, viewerCamera, card, recordDir, viewerDistance, square;
+    std::string image, inner, viewerCamera, card, recordDir, viewerDistance, square, method;
     bool triangulate = false;
     std::vector<std::string> args;
     for (int i = 1; i < argc; ++i) {
@@ -375,6 +405,7 @@ int main(int argc, char** argv) {
         else if (a == "--card") card = value();
         else if (a == "--record") recordDir = value();
         else if (a == "--square") square = value();
+        else if (a == "--method") method = value();
         else if (a == "--version") {
             std::printf("keystonectl %s\n", KEYSTONE_VERSION);
             return kOk;
@@ -395,10 +426,10 @@ int main(int argc, char** argv) {
     }
     const std::string& cmd = args[0];
     if ((!image.empty() || !inner.empty() || !viewerCamera.empty() || !card.empty() || !recordDir.empty() ||
-         triangulate || !viewerDistance.empty() || !square.empty()) &&
+         triangulate || !viewerDistance.empty() || !square.empty() || !method.empty()) &&
         cmd != "calibrate") {
-        std::fprintf(stderr, "keystonectl: --camera, --image, --inner, --square, --card, --record, --triangulate and "
-                             "--viewer-distance belong to calibrate\n");
+        std::fprintf(stderr, "keystonectl: --camera, --image, --inner, --square, --card, --method, --record, "
+                             "--triangulate and --viewer-distance belong to calibrate\n");
         return kUsage;
     }
     bool liveCalibration = false;
@@ -452,62 +483,66 @@ int main(int argc, char** argv) {
         request["what"] = args[1];
     } else if (cmd == "calibrate" && args.size() == 2 && args[1] == "camera") {
         request["what"] = args[1];
-        if (!image.empty() || !viewerCamera.empty() || !card.empty() || triangulate || !viewerDistance.empty()) {
+        if (!image.empty() || !viewerCamera.empty() || !card.empty() || triangulate || !viewerDistance.empty() ||
+            !method.empty()) {
             std::fprintf(stderr, "keystonectl: calibrate camera takes --inner COLSxROWS --square METRES "
                                  "[--record DIR] only\n");
             return kUsage;
         }
-        int cols = 0, rows = 0;
-        char x = 0, extra = 0;
-        if (std::sscanf(inner.c_str(), "%d%c%d%c", &cols, &x, &rows, &extra) != 3 || x != 'x' || cols < 3 ||
-            rows < 3) {
-            std::fprintf(stderr, "keystonectl: calibrate camera needs --inner COLSxROWS, the board's inner "
-                                 "corners, e.g. 9x6\n");
-            return kUsage;
-        }
-        double side = 0;
-        if (std::sscanf(square.c_str(), "%lf%c", &side, &extra) != 1 || !(side > 0)) {
-            std::fprintf(stderr, "keystonectl: calibrate camera needs --square METRES, the side of one printed "
-                                 "square, e.g. 0.025\n");
-            return kUsage;
-        }
-        request["inner"] = {cols, rows};
-        request["square"] = side;
+        if (!boardArguments("calibrate camera", inner, square, request)) return kUsage;
         if (!recordDir.empty()) passPath("dir", recordDir, true);
         // A person shows the board at pose after pose.
         liveCalibration = true;
         if (!timeoutGiven) timeout = 0;
-    } else if (cmd == "calibrate" && args.size() == 2 && (args[1] == "projector" || args[1] == "abort")) {
+    } else if (cmd == "calibrate" && args.size() == 2 && args[1] == "abort") {
         request["what"] = args[1];
         if (!image.empty() || !inner.empty() || !viewerCamera.empty() || triangulate || !viewerDistance.empty() ||
-            !square.empty() ||
-            (args[1] == "abort" && (!card.empty() || !recordDir.empty()))) {
-            std::fprintf(stderr, "keystonectl: calibrate %s takes %s\n", args[1].c_str(),
-                         args[1] == "abort" ? "no options" : "--card WxH [--record DIR] only");
+            !square.empty() || !card.empty() || !recordDir.empty() || !method.empty()) {
+            std::fprintf(stderr, "keystonectl: calibrate abort takes no options\n");
             return kUsage;
         }
-        if (args[1] == "projector") {
+    } else if (cmd == "calibrate" && args.size() == 2 && args[1] == "projector") {
+        request["what"] = args[1];
+        // The Gray code unless a card says the crosses.
+        if (method.empty()) method = card.empty() ? "graycode" : "crosses";
+        if (method != "graycode" && method != "crosses") {
+            std::fprintf(stderr, "keystonectl: --method takes graycode or crosses\n");
+            return kUsage;
+        }
+        const bool graycode = method == "graycode";
+        if (!image.empty() || !viewerCamera.empty() || triangulate || !viewerDistance.empty() ||
+            (graycode && !card.empty()) || (!graycode && (!inner.empty() || !square.empty()))) {
+            std::fprintf(stderr, "keystonectl: calibrate projector takes %s only\n",
+                         graycode ? "--inner COLSxROWS --square METRES [--method graycode] [--record DIR]"
+                                  : "--card WxH [--method crosses] [--record DIR]");
+            return kUsage;
+        }
+        request["method"] = method;
+        if (graycode) {
+            if (!boardArguments("calibrate projector", inner, square, request)) return kUsage;
+        } else {
             double w = 0, h = 0;
             char x = 0, extra = 0;
             if (std::sscanf(card.c_str(), "%lf%c%lf%c", &w, &x, &h, &extra) != 3 || x != 'x' || !(w > 0) || !(h > 0)) {
-                std::fprintf(stderr, "keystonectl: calibrate projector needs --card WxH in metres, e.g. 0.42x0.297\n");
+                std::fprintf(stderr, "keystonectl: calibrate projector --method crosses needs --card WxH in metres, "
+                                     "e.g. 0.42x0.297\n");
                 return kUsage;
             }
             request["card"] = {w, h};
-            if (!recordDir.empty()) passPath("dir", recordDir, true);
-            // A person holds the card at pose after pose: minutes, not seconds.
-            liveCalibration = true;
-            if (!timeoutGiven) timeout = 0;
         }
+        if (!recordDir.empty()) passPath("dir", recordDir, true);
+        // A person holds the card or board at pose after pose: minutes, not seconds.
+        liveCalibration = true;
+        if (!timeoutGiven) timeout = 0;
     } else if (cmd == "calibrate") {
         arity(2);
         if (args[1] != "surface") {
             std::fprintf(stderr, "keystonectl: calibrate takes surface, projector, camera, refine or abort\n");
             return kUsage;
         }
-        if (!card.empty() || !recordDir.empty() || !square.empty()) {
-            std::fprintf(stderr, "keystonectl: --card, --square and --record belong to calibrate projector or "
-                                 "camera\n");
+        if (!card.empty() || !recordDir.empty() || !square.empty() || !method.empty()) {
+            std::fprintf(stderr, "keystonectl: --card, --square, --method and --record belong to calibrate "
+                                 "projector or camera\n");
             return kUsage;
         }
         request["what"] = args[1];
