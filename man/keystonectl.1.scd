@@ -134,9 +134,38 @@ user to it to let them control the daemon.
 	board, and the calibration fails. One projector only. A failure keeps
 	the previous map.
 
-*calibrate projector* *--card* _W_x_H_ [*--record* _DIR_]
+*calibrate projector* *--inner* _COLS_x_ROWS_ *--square* _METRES_ [*--method* graycode] [*--record* _DIR_]
 	Calibrate the projector against the camera (the pair of
-	_calibration.yml_) with a plain white card of _W_ x _H_ metres (e.g.
+	_calibration.yml_) with a printed checkerboard of _COLS_ x _ROWS_
+	inner corners and squares of _METRES_ (e.g. *--inner* 7x5 *--square*
+	0.055), glued flat to card, the camera's intrinsics being known
+	(*calibrate camera*). The default method: the more accurate of the two
+	(Moreno and Taubin's, the README compares them). The projector shows
+	white; hold the board in the light, in front of a darker background,
+	and keep it still: when the board has stayed put at a pose unlike
+	those taken, the projector plays a Gray code and phase-shift sequence
+	onto it (36 frames, each shown for *calibration.settle_frames* + 1
+	camera frames: rest the board on something) and shows white again to
+	check it did not move ("the board moved while the patterns played").
+	Then move to a new pose. keystonectl prints the daemon's guidance as
+	it comes ("pose 3 taken (35 corners); next: move the board to a new
+	pose (tilt the board: top edge nearer)"; "only 9 corners of the board
+	in the light"). It wants the board turned each way, near and far, and
+	decoded corners in every quarter of the picture; it finishes after 8
+	poses that cover these, or 12. Each pose is decoded as it is taken,
+	the pair solved (calibrateCamera and stereoCalibrate on the corners
+	carried into the projector by local homographies, then a joint
+	refinement), the back-projection error of corners held out of the fit
+	reported, _calibration.yml_ written atomically (its other keys kept),
+	and the daemon tracks with it. A result worse than
+	*calibration.max_error_px* is refused and the file kept. Without
+	*--timeout* keystonectl waits as long as it takes. *--record* _DIR_
+	(opened with your rights, created when missing) keeps every pose's
+	frames there, for *keystone-tool calibrate-procam --method graycode*.
+
+*calibrate projector* *--card* _W_x_H_ [*--method* crosses] [*--record* _DIR_]
+	The other method (seed 000's, implied by *--card*): calibrate the
+	projector against the camera with a plain white card of _W_ x _H_ metres (e.g.
 	0.42x0.297 for A3), the camera's intrinsics being known. The projector
 	shows white; hold the card in the light, in front of a darker
 	background, and keep it still: when the card has stayed put at a pose
@@ -149,7 +178,8 @@ user to it to let them control the daemon.
 	of the picture; it finishes after 8 poses that cover these, or 12.
 	The daemon then solves (a bundle adjustment of the projector and the
 	card poses), reports the back-projection error of crosses held out of
-	the fit, writes _calibration.yml_ atomically and tracks with it. A
+	the fit, writes _calibration.yml_ atomically (its other keys kept)
+	and tracks with it. A
 	result worse than *calibration.max_error_px* is refused and the file
 	kept. Without *--timeout* keystonectl waits as long as it takes.
 	*--record* _DIR_ (opened with your rights, created when missing) keeps

@@ -100,7 +100,10 @@ The simulated rig, with *source* = "sim".
 	*card* is the projector-camera calibration session: the rig still
 	before a dark wall, a white card of 0.45 x 0.32 m held at 12 poses in
 	the projection (for *keystonectl calibrate projector --card 0.45x0.32*,
-	with *calibration.settle_frames* = 0).
+	with *calibration.settle_frames* = 0). *graycode* is the same with a
+	printed checkerboard of 7x5 inner corners of 55 mm held 1.6 s at each
+	pose (for *keystonectl calibrate projector --inner 7x5 --square
+	0.055*, with *calibration.settle_frames* = 0).
 
 *frames* = _N_
 	Frames to play, 0 for the scenario's own length.
@@ -228,7 +231,8 @@ The live calibrations (*keystonectl calibrate projector*).
 
 *max_error_px* = _PX_
 	The worst result stored: the mean back-projection error of the crosses
-	held out of the fit, projector pixels. Default: 1.0.
+	(or, with the Gray code, the board corners) held out of the fit,
+	projector pixels. Default: 1.0.
 
 # EXAMPLE
 
