@@ -110,7 +110,9 @@ ProCamStep GrayCodeSession::onFrame(const cv::Mat& frame) {
             still_.clear();
             return advise("hold the printed board in the light, facing the camera");
         }
-        if (still_.push(*corners) != StillWatch::Verdict::Still) return advise("board seen: hold it still");
+        const StillWatch::Verdict still = still_.push(*corners);
+        if (still == StillWatch::Verdict::Filling) return {};
+        if (still == StillWatch::Verdict::Moving) return advise("board seen: hold it still");
         if (!coverage_.novel(poseOf(*corners))) return advise("pose taken: " + nextPose());
         start_ = *corners;
         capture_.clear();
