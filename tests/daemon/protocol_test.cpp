@@ -45,6 +45,33 @@ TEST(Protocol, Arguments) {
     EXPECT_FALSE(ok(parseRequest(R"({"cmd":"record","action":"stop"})")).recordStart);
 }
 
+TEST(Protocol, ProjectorCalibrationMethods) {
+    // The Gray code is the default; a card says the crosses.
+    const auto& graycode = ok(parseRequest(R"({"cmd":"calibrate","what":"projector","inner":[7,5],"square":0.055})"));
+    EXPECT_EQ(graycode.method, "graycode");
+    EXPECT_EQ(graycode.innerCols, 7);
+    EXPECT_EQ(graycode.innerRows, 5);
+    EXPECT_DOUBLE_EQ(graycode.squareMetres, 0.055);
+    const auto& crosses = ok(parseRequest(R"({"cmd":"calibrate","what":"projector","card":[0.45,0.32]})"));
+    EXPECT_EQ(crosses.method, "crosses");
+    EXPECT_DOUBLE_EQ(crosses.cardWidth, 0.45);
+    EXPECT_EQ(ok(parseRequest(R"({"cmd":"calibrate","what":"projector","method":"crosses","card":[0.4,0.3]})")).method,
+              "crosses");
+    for (const char* line : {
+             R"({"cmd":"calibrate","what":"projector"})",
+             R"({"cmd":"calibrate","what":"projector","method":"graycode","card":[0.4,0.3]})",
+             R"({"cmd":"calibrate","what":"projector","method":"crosses","inner":[7,5],"square":0.05})",
+             R"({"cmd":"calibrate","what":"projector","method":"crosses"})",
+             R"({"cmd":"calibrate","what":"projector","method":"dots","inner":[7,5],"square":0.05})",
+             R"({"cmd":"calibrate","what":"projector","method":7,"inner":[7,5],"square":0.05})",
+             R"({"cmd":"calibrate","what":"projector","inner":[7,5]})",
+             R"({"cmd":"calibrate","what":"projector","inner":[2,5],"square":0.05})",
+             R"({"cmd":"calibrate","what":"projector","inner":[7,5],"square":-1})",
+             R"({"cmd":"calibrate","what":"camera","method":"graycode","inner":[7,5],"square":0.05})",
+         })
+        EXPECT_EQ(errorCode(parseRequest(line)), errc::kBadRequest) << line;
+}
+
 TEST(Protocol, IdIsKept) {
     EXPECT_EQ(*ok(parseRequest(R"({"cmd":"status","id":7})")).id, 7);
     EXPECT_EQ(*ok(parseRequest(R"({"cmd":"status","id":"abc"})")).id, "abc");
