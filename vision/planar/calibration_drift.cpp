@@ -167,6 +167,13 @@ PlaneState fitDriftPlane(const ProCamPair& pair, const std::array<Eigen::Vector3
     return stateFrom(m);
 }
 
+double driftResidualPx(const ProCamPair& pair, const std::array<Eigen::Vector3d, 8>& projectorLines,
+                       std::span<const DriftPoint> points, const PlaneState& plane) {
+    FrameTerms terms;
+    frameTerms(geometryFor(pair, projectorLines), points, inverseDepthNormal(plane), 1e300, &terms);
+    return terms.points ? std::sqrt(terms.plain / static_cast<double>(terms.points)) : 0.0;
+}
+
 ProCamPair turnCamera(const ProCamPair& pair, const Eigen::Vector3d& phi, const Eigen::Vector3d& s) {
     ProCamPair out = pair;
     const double angle = phi.norm();

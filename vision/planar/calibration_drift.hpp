@@ -91,6 +91,10 @@ struct DriftConfig {
     double maxRefineTurnSigmaDeg = 0.03;
     double maxRefineShiftSigmaMm = 1.0;
     int refineIterations = 8;
+    // Frames seen while searching, the candidate refused (PlanarTracker):
+    // used when the pair's best plane leaves at most this rms, camera px.
+    bool useSearchFrames = true;
+    double maxSearchResidualPx = 3.0;
 };
 
 // An edge point of a refined frame: undistorted camera pixel, and the
@@ -203,6 +207,11 @@ std::optional<DriftRefinement> refineCalibration(const DriftSamples& samples, co
 // `initial`, Huber weights): what the tracker's refinement finds.
 PlaneState fitDriftPlane(const ProCamPair& pair, const std::array<Eigen::Vector3d, 8>& projectorLines,
                          std::span<const DriftPoint> points, const PlaneState& initial, double huberPx = 0.4);
+
+// The rms distance, camera px, of the points to their lines' images under
+// the pair and the plane.
+double driftResidualPx(const ProCamPair& pair, const std::array<Eigen::Vector3d, 8>& projectorLines,
+                       std::span<const DriftPoint> points, const PlaneState& plane);
 
 // The camera turn phi (radians) and shift s (metres, camera frame) applied
 // to a pair: R' = R Exp(-phi), t' = t + R s. The simulator's knocked camera

@@ -46,7 +46,7 @@ EdgeRefiner::EdgeRefiner(const ProCamPair& pair, RefineConfig config) : pair_(pa
     for (int v = 0; v < 256; ++v) linear_[v] = static_cast<float>(std::pow(v / 255.0, config.gamma));
     for (int v = 0; v <= kFine; ++v) linearFine_[v] = static_cast<float>(std::pow(static_cast<double>(v) / kFine, config.gamma));
     const size_t n4 = samples_.size();
-    for (auto* v : {&observations_, &kept_}) v->reserve(n4);
+    for (auto* v : {&observations_, &kept_, &lineObservations_}) v->reserve(n4);
     albedoChecks_.reserve(n4);
     observedSamples_.reserve(n4);
     points_.reserve(n4);
@@ -147,12 +147,15 @@ bool EdgeRefiner::observeRidge(double bandPx, int half, double searchPx, double*
 }
 
 int EdgeRefiner::observe(const cv::Mat& bgr, const PlaneState& state, double searchPx) {
+    return observe(bgr, planeInducedHomography(pair_, state.toPlane()), searchPx);
+}
+
+int EdgeRefiner::observe(const cv::Mat& bgr, const Eigen::Matrix3d& H, double searchPx) {
     observations_.clear();
     albedoChecks_.clear();
     observedSamples_.clear();
     std::fill(inView_.begin(), inView_.end(), 0);
     std::fill(found_.begin(), found_.end(), uint8_t{2});
-    const Eigen::Matrix3d H = planeInducedHomography(pair_, state.toPlane());
     const auto& cam = pair_.camera;
     const double plateau = kPlateau;
     const int halfThin = profileHalf(config_, searchPx);
@@ -503,6 +506,7 @@ RefineResult EdgeRefiner::refineOnce(const cv::Mat& bgr, const PlaneState& initi
     RefineResult result;
     result.state = initial;
     PlaneState s = initial;
+    if (primary) lineObservations_.clear();
     const bool haveFirst = observe(bgr, s, std::min(searchPx, config_.searchPx)) >= 12;
     // The chroma leak is the camera's: followed over frames, it says whether
     // the next frames' edges are located in the luma.
@@ -514,6 +518,7 @@ RefineResult EdgeRefiner::refineOnce(const cv::Mat& bgr, const PlaneState& initi
     if (observe(bgr, s, config_.finalSearchPx) < 12) return result;
     countGaps(&result);
     rejectOffLine();
+    if (primary) lineObservations_ = observations_;
     if (!fit(&s, config_.iterations)) return result;
     // Huber weights bound an outlier's pull but do not remove it; a few
     // edge points caught on something else (a picture frame touching the

@@ -115,6 +115,26 @@ public:
     };
     // After a refine() that returned ok: the points of its last fit.
     const std::vector<Observation>& observations() const { return observations_; }
+    // After a refine() that returned ok: its final pass's points as each
+    // side's own straight-line consensus left them, before the joint plane
+    // fit dropped the ones it does not explain. Located along each side's
+    // normal and checked against their own side alone, they do not depend
+    // on the plane the pair predicts, which the calibration check needs
+    // (vision/planar/calibration_drift.hpp): the joint fit's outlier cut
+    // removes exactly the points that show a stale calibration.
+    const std::vector<Observation>& lineObservations() const { return lineObservations_; }
+    // The frame's sides located with no calibration at all: from
+    // `H_cam_proj` (a refined plane's, wherever the pair puts the sides), the
+    // band searched `searchPx` along each side's normal, each side's points
+    // checked against their own line, the image of the frame fitted as a
+    // free homography (eight parameters: four lines), and the band located
+    // again around that; the points into lineObservations(). A camera
+    // knocked since calibration puts sides pixels away from where any plane
+    // of the pair does, and the pair's own refinement then loses them
+    // (vision/planar/free_edges.cpp). Returns the rms of the points about
+    // the free fit, or a negative number when a side has fewer than
+    // `minPerSide` points.
+    double locateFree(const cv::Mat& bgr, const Eigen::Matrix3d& H_cam_proj, double searchPx, int minPerSide);
     // The lines the observations lie on, homogeneous, projector pixels.
     const std::array<Eigen::Vector3d, 8>& projectorLines() const { return sideLines_; }
 
@@ -127,6 +147,11 @@ private:
     // Finds the edge along the predicted sides; returns the number found.
     void countGaps(RefineResult* result) const;
     int observe(const cv::Mat& bgr, const PlaneState& state, double searchPx);
+    // The same along the sides' images under any homography (projector to
+    // undistorted camera pixels).
+    int observe(const cv::Mat& bgr, const Eigen::Matrix3d& H_cam_proj, double searchPx);
+    // Gauss-Newton steps of a free homography on observations_.
+    bool fitHomography(Eigen::Matrix3d* H_cam_proj, int iterations) const;
     // One refinement in the chosen (or forced) way; `primary`: the call's
     // own, which also follows the chroma leak.
     RefineResult refineOnce(const cv::Mat& bgr, const PlaneState& initial, double searchPx, bool primary);
@@ -161,7 +186,7 @@ private:
     std::array<Eigen::Vector3d, 8> sideLines_;
     std::vector<std::pair<Eigen::Vector2d, Eigen::Vector2d>> samples_;  // projector point, outward normal
     std::vector<int> sampleSide_;
-    std::vector<Observation> observations_, kept_;
+    std::vector<Observation> observations_, kept_, lineObservations_;
     std::vector<AlbedoCheck> albedoChecks_;  // per observation, until the albedo test
     std::vector<int> observedSamples_;       // per observation, until the albedo test: its sample
     double lastChromaLeak_ = 0;

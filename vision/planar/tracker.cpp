@@ -90,6 +90,7 @@ std::optional<PlaneState> PlanarTracker::search(const cv::Mat& bgr) {
     const std::vector<Detection> candidates = detectGreenFrameCandidates(
         edges_.edges(), edges_.dilated(), edges_.chroma(), edges_.scale(), detector, config_.lockCandidates);
     // Each candidate, best first, until one is what the calibration predicts.
+    bool driftFed = false;
     for (const Detection& detection : candidates) {
         // Initial plane from the detected corners by the 3D recovery of Part 3.
         const double W = pair_.projector.width, H = pair_.projector.height;
@@ -101,6 +102,7 @@ std::optional<PlaneState> PlanarTracker::search(const cv::Mat& bgr) {
         if (!(region.plane.n.z() > 0.2) || !(region.plane.d > 0)) continue;
         const RefineResult refined = refiner_.refine(bgr, PlaneState::fromPlane(region.plane));
         if (verified(refined)) return refined.state;
+        if (!driftFed) driftFed = driftFromSearch(bgr, refined);
     }
     // No quadrangle verified: a side of the frame may be off the camera's
     // view. Three sides and the calibration fix the plane; the refinement
@@ -113,6 +115,30 @@ std::optional<PlaneState> PlanarTracker::search(const cv::Mat& bgr) {
         }
     }
     return std::nullopt;
+}
+
+bool PlanarTracker::driftFromSearch(const cv::Mat& bgr, const RefineResult& refined) {
+    // A camera turned about its x or z axis since calibration moves the
+    // top and bottom sides by pixels that no plane explains: the tracker
+    // never locks, and only frames seen while searching can show why. A
+    // candidate the verification refused is taken when all four sides of
+    // the band are found with no calibration (EdgeRefiner::locateFree),
+    // each covered as a lock needs and straight, and the pair's best plane
+    // through them leaves no more than a knock of a fraction of a degree
+    // does (`DriftConfig::maxSearchResidualPx`): green that is not the frame
+    // (a poster) fits no plane of the pair that well.
+    const DriftConfig& c = config_.drift;
+    if (!c.enabled || !c.useSearchFrames || !refined.ok) return false;
+    const int need = static_cast<int>(std::ceil(config_.lockSideFraction * config_.refine.pointsPerSide));
+    const double freeRms = refiner_.locateFree(bgr, planeInducedHomography(pair_, refined.state.toPlane()),
+                                               config_.refine.searchPx, need);
+    if (!(freeRms >= 0 && freeRms <= config_.lockRmsPx)) return false;
+    driftPoints_.clear();
+    for (const auto& o : refiner_.lineObservations()) driftPoints_.push_back({o.point, o.line});
+    const PlaneState plane = fitDriftPlane(pair_, refiner_.projectorLines(), driftPoints_, refined.state, c.huberPx);
+    if (!(driftResidualPx(pair_, refiner_.projectorLines(), driftPoints_, plane) <= c.maxSearchResidualPx)) return false;
+    drift_.add(driftPoints_, plane);
+    return true;
 }
 
 double PlanarTracker::jumpPx(const PlaneState& s) const {
@@ -177,7 +203,7 @@ TrackResult PlanarTracker::process(const cv::Mat& bgr, double timestamp) {
             out.sidesSeen = refined.sidesSeen;
             if (config_.drift.enabled) {
                 driftPoints_.clear();
-                for (const auto& o : refiner_.observations()) driftPoints_.push_back({o.point, o.line});
+                for (const auto& o : refiner_.lineObservations()) driftPoints_.push_back({o.point, o.line});
                 drift_.add(driftPoints_, refined.state);
             }
         }

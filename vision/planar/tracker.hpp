@@ -131,6 +131,9 @@ private:
     std::optional<PlaneState> search(const cv::Mat& bgr);
     // The checks a refined plane passes before it may drive the picture.
     bool verified(const RefineResult& r);
+    // A searching frame's refused candidate into the calibration check
+    // when it is the whole frame; whether it was taken.
+    bool driftFromSearch(const cv::Mat& bgr, const RefineResult& refined);
     // Whether the refinement's points show the frame on two surfaces.
     bool brokenFrame(const RefineResult& r);
     void finish(const PlaneState& s, double timestamp, TrackResult* out);
