@@ -604,6 +604,7 @@ void Daemon::processFrame(const drivers::Frame& frame) {
     }
     lastMs_ = ms;
     exposureInterference_ = ran && result.exposureInterference;
+    brokenHistory_ = ((brokenHistory_ << 1) | (ran && result.brokenFrame ? 1u : 0u)) & 0xffu;
     ++framesProcessed_;
     ++framesThisSecond_;
     if (!ready_) {

@@ -239,6 +239,7 @@ private:
     double frameRate_ = 0;
     double lastMs_ = 0;
     bool exposureInterference_ = false;  // the tracker sees the projector's colour fields in bands
+    unsigned brokenHistory_ = 0;  // one bit a frame, newest lowest: the frame seen on two surfaces
 
     // state.json writes, coalesced: one on the worker at a time, and one
     // more after it when the state changed meanwhile.

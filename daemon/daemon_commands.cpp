@@ -2,6 +2,7 @@
 // touches a file (reading content, writing snapshots and recordings, the
 // state file) runs on the worker; the command's reply is sent from the
 // worker's completion, and a full worker queue is answered `busy`.
+#include <bit>
 #include <filesystem>
 
 #include "daemon/daemon.hpp"
@@ -111,6 +112,11 @@ nlohmann::json Daemon::status() const {
     // (green seen in bands of rows): a longer exposure, or one a multiple of
     // the projector's cycle, removes it.
     if (exposureInterference_) j["exposure_interference"] = true;
+    // The green frame runs over the edge of the wall onto a surface behind
+    // it (vision/planar/broken_frame.hpp) on half the last 8 frames: no
+    // plane is right for it, so it neither locks nor drives the picture.
+    // Moving the projector so the whole frame is on the wall ends it.
+    if (std::popcount(brokenHistory_) >= 4) j["broken_frame"] = true;
     // Tracking: the live plane and pre-warp. Paused: the correction being
     // held. Searching: none (what is projected is the last good one, if any,
     // but it no longer describes the wall).

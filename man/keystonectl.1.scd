@@ -60,7 +60,11 @@ user to it to let them control the daemon.
 	it covers (the last 30 s of tracking) and the test statistic *chi2*.
 	*suspect* means a turn of at least 0.1 degree or a shift of at least
 	2 mm that the frames show with chi2 >= 30 (5 degrees of freedom), over
-	at least 60 frames.
+	at least 60 frames. *broken_frame* is *true* while the green frame
+	runs over the edge of the wall onto a surface behind it (on at least 4
+	of the last 8 frames): no one plane is right for it, so it neither
+	locks nor drives the picture; move the projector so that the whole
+	frame is on the wall.
 
 *pause*, *resume*
 	Hold the current correction on the projector, or track again.

@@ -228,6 +228,8 @@ std::string numbers(const json& a, int precision) {
 
 void printStatus(const json& r) {
     std::printf("state:      %s\n", r.value("state", "?").c_str());
+    if (r.value("broken_frame", false))
+        std::printf("            the frame runs over the edge of the wall onto another surface: not tracked\n");
     if (r.contains("version")) std::printf("version:    %s\n", r["version"].get<std::string>().c_str());
     std::printf("frame rate: %.1f fps (%llu processed, %llu dropped, %.1f ms last)\n", r.value("frame_rate", 0.0),
                 static_cast<unsigned long long>(r.value("frames_processed", 0ull)),

@@ -92,9 +92,11 @@ struct DriftConfig {
     double maxRefineShiftSigmaMm = 1.0;
     int refineIterations = 8;
     // Frames seen while searching, the candidate refused (PlanarTracker):
-    // used when the pair's best plane leaves at most this rms, camera px.
+    // used when the pair's best plane leaves at most this rms, camera px (a
+    // pitch knock of 0.3 degree leaves 2.4 px on the simulated rig's
+    // 640x480 camera; green that is not the frame, far more).
     bool useSearchFrames = true;
-    double maxSearchResidualPx = 3.0;
+    double maxSearchResidualPx = 5.0;
 };
 
 // An edge point of a refined frame: undistorted camera pixel, and the

@@ -74,8 +74,12 @@ bool PlanarTracker::brokenFrame(const RefineResult& r) {
 }
 
 bool PlanarTracker::verified(const RefineResult& r) {
-    return r.ok && r.fraction >= config_.minInlierFraction && r.sidesSeen >= config_.lockSides &&
-           r.minSideFraction >= config_.lockSideFraction && r.rmsPx <= config_.lockRmsPx && !brokenFrame(r);
+    if (!(r.ok && r.fraction >= config_.minInlierFraction && r.sidesSeen >= config_.lockSides &&
+          r.minSideFraction >= config_.lockSideFraction && r.rmsPx <= config_.lockRmsPx))
+        return false;
+    if (!brokenFrame(r)) return true;
+    refusedBroken_ = true;
+    return false;
 }
 
 void PlanarTracker::reset() {
@@ -102,7 +106,7 @@ std::optional<PlaneState> PlanarTracker::search(const cv::Mat& bgr) {
         if (!(region.plane.n.z() > 0.2) || !(region.plane.d > 0)) continue;
         const RefineResult refined = refiner_.refine(bgr, PlaneState::fromPlane(region.plane));
         if (verified(refined)) return refined.state;
-        if (!driftFed) driftFed = driftFromSearch(bgr, refined);
+        if (!driftFed && !refusedBroken_) driftFed = driftFromSearch(bgr, refined);
     }
     // No quadrangle verified: a side of the frame may be off the camera's
     // view. Three sides and the calibration fix the plane; the refinement
@@ -126,7 +130,8 @@ bool PlanarTracker::driftFromSearch(const cv::Mat& bgr, const RefineResult& refi
     // each covered as a lock needs and straight, and the pair's best plane
     // through them leaves no more than a knock of a fraction of a degree
     // does (`DriftConfig::maxSearchResidualPx`): green that is not the frame
-    // (a poster) fits no plane of the pair that well.
+    // (a poster) fits no plane of the pair that well. Not after a candidate
+    // was refused as on two surfaces, nor on such a frame.
     const DriftConfig& c = config_.drift;
     if (!c.enabled || !c.useSearchFrames || !refined.ok) return false;
     const int need = static_cast<int>(std::ceil(config_.lockSideFraction * config_.refine.pointsPerSide));
@@ -137,6 +142,9 @@ bool PlanarTracker::driftFromSearch(const cv::Mat& bgr, const RefineResult& refi
     for (const auto& o : refiner_.lineObservations()) driftPoints_.push_back({o.point, o.line});
     const PlaneState plane = fitDriftPlane(pair_, refiner_.projectorLines(), driftPoints_, refined.state, c.huberPx);
     if (!(driftResidualPx(pair_, refiner_.projectorLines(), driftPoints_, plane) <= c.maxSearchResidualPx)) return false;
+    // A frame over the wall's edge fits one wrong plane closely: it is no
+    // evidence about the calibration.
+    if (broken_.broken(refiner_.lineObservations(), refiner_.projectorLines(), plane)) return false;
     drift_.add(driftPoints_, plane);
     return true;
 }
@@ -171,7 +179,10 @@ TrackResult PlanarTracker::process(const cv::Mat& bgr, double timestamp) {
     TrackResult out;
     edges_.compute(bgr);
     if (state_ == TrackState::Searching) {
-        if (const auto found = search(bgr)) {
+        refusedBroken_ = false;
+        const auto found = search(bgr);
+        out.brokenFrame = refusedBroken_ && !found;
+        if (found) {
             state_ = TrackState::Tracking;
             badFrames_ = 0;
             smoother_.reset();

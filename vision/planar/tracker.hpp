@@ -94,7 +94,8 @@ struct TrackResult {
     // left and the right side) on most of the last frames. For `status`.
     bool exposureInterference = false;
     // The refined frame's sides step as a frame on two surfaces does (over
-    // the edge of the wall): this frame's plane was not taken.
+    // the edge of the wall): this frame's plane was not taken (tracking) or
+    // a candidate that passed every other check was refused (searching).
     bool brokenFrame = false;
 };
 
@@ -154,6 +155,7 @@ private:
     PlaneState lastState_;  // the plane the last tracking frame gave
     TrackState state_ = TrackState::Searching;
     int badFrames_ = 0;
+    bool refusedBroken_ = false;  // this searching frame refused a candidate as on two surfaces
     unsigned bandedHistory_ = 0;  // one bit a frame, newest lowest: the band seen only in bands of rows
     double lastTimestamp_ = 0;
     bool haveTimestamp_ = false;
