@@ -92,7 +92,13 @@ TEST(DaemonCalibrationRefine, FlagsTheKnockedCameraAndRefinesItsCalibration) {
     std::string line;
     bool second = false;
     const double end = deadline(120);
-    while (!second && monotonicSeconds() < end && events.readLine(&line, 2)) {
+    while (!second && monotonicSeconds() < end) {
+        // No event for a while is no failure: on a loaded machine the
+        // daemon may take seconds for the frames the round needs.
+        if (!events.readLine(&line, 2)) {
+            if (!d.running()) break;
+            continue;
+        }
         const json e = json::parse(line, nullptr, false);
         second = e.value("what", "") == "refine" && e.value("round", 0) == 2;
     }
