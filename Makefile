@@ -83,7 +83,7 @@ test-arm64 test-armhf: test-%: deps
 # the three calibration cases (the accuracy one stays). All run natively in
 # make test and under qemu in the full make test-arm64.
 ARM_CI_LABELS ?= ^(test_vision|test_planar|test_daemon)$$
-ARM_CI_EXCLUDE ?= ^(CalibrationDriftGate|DaemonCalibrationRefine|Effects/EffectGates|EffectGates|PlanarEnvelope|Widths/ThinFrame|LoopDiscipline|ControlSocket|DaemonClosedLoop|DaemonSurface[A-Za-z]*|DaemonLiveCalibration)\.|^DaemonTest\.AClientThatNeverReads|^LargestInscribedRectangle\.RandomConvex|^ProCamCalibration\.(DetectsCard|OnePose)|^WrongLock\.(The|Without)
+ARM_CI_EXCLUDE ?= ^(CalibrationDriftGate|DaemonCalibrationRefine|DaemonBrokenFrameStatus|Effects/EffectGates|EffectGates|PlanarEnvelope|Widths/ThinFrame|LoopDiscipline|ControlSocket|DaemonClosedLoop|DaemonSurface[A-Za-z]*|DaemonLiveCalibration)\.|^DaemonTest\.AClientThatNeverReads|^LargestInscribedRectangle\.RandomConvex|^ProCamCalibration\.(DetectsCard|OnePose)|^WrongLock\.(The|Without)
 test-arm64-ci: ARM_CTEST_FLAGS = -L '$(ARM_CI_LABELS)' -E '$(ARM_CI_EXCLUDE)'
 test-arm64-ci: test-arm64
 

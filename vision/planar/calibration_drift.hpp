@@ -94,7 +94,7 @@ struct DriftConfig {
     // Frames seen while searching, the candidate refused (PlanarTracker):
     // used when the pair's best plane leaves at most this rms, camera px (a
     // pitch knock of 0.3 degree leaves 2.4 px on the simulated rig's
-    // 640x480 camera; green that is not the frame, far more).
+    // 640x480 camera).
     bool useSearchFrames = true;
     double maxSearchResidualPx = 5.0;
 };

@@ -129,9 +129,9 @@ bool PlanarTracker::driftFromSearch(const cv::Mat& bgr, const RefineResult& refi
     // the band are found with no calibration (EdgeRefiner::locateFree),
     // each covered as a lock needs and straight, and the pair's best plane
     // through them leaves no more than a knock of a fraction of a degree
-    // does (`DriftConfig::maxSearchResidualPx`): green that is not the frame
-    // (a poster) fits no plane of the pair that well. Not after a candidate
-    // was refused as on two surfaces, nor on such a frame.
+    // does (`DriftConfig::maxSearchResidualPx`), a bound that green other
+    // than the frame (a poster) must meet too. Not after a candidate was
+    // refused as on two surfaces, nor on such a frame.
     const DriftConfig& c = config_.drift;
     if (!c.enabled || !c.useSearchFrames || !refined.ok) return false;
     const int need = static_cast<int>(std::ceil(config_.lockSideFraction * config_.refine.pointsPerSide));
