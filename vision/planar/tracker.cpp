@@ -74,8 +74,12 @@ bool PlanarTracker::brokenFrame(const RefineResult& r) {
 }
 
 bool PlanarTracker::verified(const RefineResult& r) {
-    return r.ok && r.fraction >= config_.minInlierFraction && r.sidesSeen >= config_.lockSides &&
-           r.minSideFraction >= config_.lockSideFraction && r.rmsPx <= config_.lockRmsPx && !brokenFrame(r);
+    if (!(r.ok && r.fraction >= config_.minInlierFraction && r.sidesSeen >= config_.lockSides &&
+          r.minSideFraction >= config_.lockSideFraction && r.rmsPx <= config_.lockRmsPx))
+        return false;
+    if (!brokenFrame(r)) return true;
+    refusedBroken_ = true;
+    return false;
 }
 
 void PlanarTracker::reset() {
@@ -90,6 +94,7 @@ std::optional<PlaneState> PlanarTracker::search(const cv::Mat& bgr) {
     const std::vector<Detection> candidates = detectGreenFrameCandidates(
         edges_.edges(), edges_.dilated(), edges_.chroma(), edges_.scale(), detector, config_.lockCandidates);
     // Each candidate, best first, until one is what the calibration predicts.
+    bool driftFed = false;
     for (const Detection& detection : candidates) {
         // Initial plane from the detected corners by the 3D recovery of Part 3.
         const double W = pair_.projector.width, H = pair_.projector.height;
@@ -101,6 +106,7 @@ std::optional<PlaneState> PlanarTracker::search(const cv::Mat& bgr) {
         if (!(region.plane.n.z() > 0.2) || !(region.plane.d > 0)) continue;
         const RefineResult refined = refiner_.refine(bgr, PlaneState::fromPlane(region.plane));
         if (verified(refined)) return refined.state;
+        if (!driftFed && !refusedBroken_) driftFed = driftFromSearch(bgr, refined);
     }
     // No quadrangle verified: a side of the frame may be off the camera's
     // view. Three sides and the calibration fix the plane; the refinement
@@ -113,6 +119,34 @@ std::optional<PlaneState> PlanarTracker::search(const cv::Mat& bgr) {
         }
     }
     return std::nullopt;
+}
+
+bool PlanarTracker::driftFromSearch(const cv::Mat& bgr, const RefineResult& refined) {
+    // A camera turned about its x or z axis since calibration moves the
+    // top and bottom sides by pixels that no plane explains: the tracker
+    // never locks, and only frames seen while searching can show why. A
+    // candidate the verification refused is taken when all four sides of
+    // the band are found with no calibration (EdgeRefiner::locateFree),
+    // each covered as a lock needs and straight, and the pair's best plane
+    // through them leaves no more than a knock of a fraction of a degree
+    // does (`DriftConfig::maxSearchResidualPx`), a bound that green other
+    // than the frame (a poster) must meet too. Not after a candidate was
+    // refused as on two surfaces, nor on such a frame.
+    const DriftConfig& c = config_.drift;
+    if (!c.enabled || !c.useSearchFrames || !refined.ok) return false;
+    const int need = static_cast<int>(std::ceil(config_.lockSideFraction * config_.refine.pointsPerSide));
+    const double freeRms = refiner_.locateFree(bgr, planeInducedHomography(pair_, refined.state.toPlane()),
+                                               config_.refine.searchPx, need);
+    if (!(freeRms >= 0 && freeRms <= config_.lockRmsPx)) return false;
+    driftPoints_.clear();
+    for (const auto& o : refiner_.lineObservations()) driftPoints_.push_back({o.point, o.line});
+    const PlaneState plane = fitDriftPlane(pair_, refiner_.projectorLines(), driftPoints_, refined.state, c.huberPx);
+    if (!(driftResidualPx(pair_, refiner_.projectorLines(), driftPoints_, plane) <= c.maxSearchResidualPx)) return false;
+    // A frame over the wall's edge fits one wrong plane closely: it is no
+    // evidence about the calibration.
+    if (broken_.broken(refiner_.lineObservations(), refiner_.projectorLines(), plane)) return false;
+    drift_.add(driftPoints_, plane);
+    return true;
 }
 
 double PlanarTracker::jumpPx(const PlaneState& s) const {
@@ -145,7 +179,10 @@ TrackResult PlanarTracker::process(const cv::Mat& bgr, double timestamp) {
     TrackResult out;
     edges_.compute(bgr);
     if (state_ == TrackState::Searching) {
-        if (const auto found = search(bgr)) {
+        refusedBroken_ = false;
+        const auto found = search(bgr);
+        out.brokenFrame = refusedBroken_ && !found;
+        if (found) {
             state_ = TrackState::Tracking;
             badFrames_ = 0;
             smoother_.reset();
@@ -177,7 +214,7 @@ TrackResult PlanarTracker::process(const cv::Mat& bgr, double timestamp) {
             out.sidesSeen = refined.sidesSeen;
             if (config_.drift.enabled) {
                 driftPoints_.clear();
-                for (const auto& o : refiner_.observations()) driftPoints_.push_back({o.point, o.line});
+                for (const auto& o : refiner_.lineObservations()) driftPoints_.push_back({o.point, o.line});
                 drift_.add(driftPoints_, refined.state);
             }
         }

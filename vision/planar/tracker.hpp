@@ -94,7 +94,8 @@ struct TrackResult {
     // left and the right side) on most of the last frames. For `status`.
     bool exposureInterference = false;
     // The refined frame's sides step as a frame on two surfaces does (over
-    // the edge of the wall): this frame's plane was not taken.
+    // the edge of the wall): this frame's plane was not taken (tracking) or
+    // a candidate that passed every other check was refused (searching).
     bool brokenFrame = false;
 };
 
@@ -131,6 +132,9 @@ private:
     std::optional<PlaneState> search(const cv::Mat& bgr);
     // The checks a refined plane passes before it may drive the picture.
     bool verified(const RefineResult& r);
+    // A searching frame's refused candidate into the calibration check
+    // when it is the whole frame; whether it was taken.
+    bool driftFromSearch(const cv::Mat& bgr, const RefineResult& refined);
     // Whether the refinement's points show the frame on two surfaces.
     bool brokenFrame(const RefineResult& r);
     void finish(const PlaneState& s, double timestamp, TrackResult* out);
@@ -151,6 +155,7 @@ private:
     PlaneState lastState_;  // the plane the last tracking frame gave
     TrackState state_ = TrackState::Searching;
     int badFrames_ = 0;
+    bool refusedBroken_ = false;  // this searching frame refused a candidate as on two surfaces
     unsigned bandedHistory_ = 0;  // one bit a frame, newest lowest: the band seen only in bands of rows
     double lastTimestamp_ = 0;
     bool haveTimestamp_ = false;
