@@ -169,12 +169,19 @@ TEST(ControlSocket, DescriptorsRunningOutPauseAcceptInsteadOfSpinning) {
     const std::string conf = simConf(dir.path(), "max_clients = 1024\n");
     // Measure what the daemon needs at rest, then start one with a few
     // descriptors more than that.
+    // What it costs at rest (the rig's frames) is measured too: under the
+    // sanitizers a resting daemon takes more than half a core.
     int base = 0;
+    double restRate = 0.0;
     {
         DaemonProcess probe(dir.path(), conf);
         ASSERT_TRUE(probe.waitReady(30)) << probe.log();
         ASSERT_TRUE(waitForFrames(probe, 2, 60)) << probe.log();
         base = openFds(probe.pid());
+        const double cpu0 = cpuSeconds(probe.pid());
+        const double t0 = monotonicSeconds();
+        ::usleep(1500000);
+        restRate = (cpuSeconds(probe.pid()) - cpu0) / (monotonicSeconds() - t0);
         probe.terminate(20);
     }
     rlimit old{};
@@ -195,8 +202,10 @@ TEST(ControlSocket, DescriptorsRunningOutPauseAcceptInsteadOfSpinning) {
     ::usleep(1500000);
     const double cpu = cpuSeconds(d.pid()) - cpu0;
     const double wall = monotonicSeconds() - t0;
-    // Spinning on accept4 burns a core; resting costs the rig's frames.
-    EXPECT_LT(cpu, 0.5 * wall) << cpu << " s of CPU in " << wall << " s";
+    // Spinning on accept4 burns the rest of a core; resting costs what the
+    // probe took.
+    EXPECT_LT(cpu, (restRate + 0.25) * wall)
+        << cpu << " s of CPU in " << wall << " s, at rest " << restRate << " s/s";
     const std::string log = d.log();
     EXPECT_GE(count(log, "Too many open files"), 1u) << log;
     EXPECT_LE(count(log, "Too many open files"), 2u) << "logged once, not per try";

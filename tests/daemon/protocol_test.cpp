@@ -7,8 +7,13 @@
 namespace keystone::daemon {
 namespace {
 
-const Request& ok(const ParseResult& r) {
-    EXPECT_TRUE(std::holds_alternative<Request>(r)) << std::get<ProtocolError>(r).message;
+// By value: the result passed in is mostly a temporary of the caller's
+// full expression, and a reference into it would dangle on the next line.
+Request ok(const ParseResult& r) {
+    if (!std::holds_alternative<Request>(r)) {
+        ADD_FAILURE() << std::get<ProtocolError>(r).message;
+        return {};
+    }
     return std::get<Request>(r);
 }
 
