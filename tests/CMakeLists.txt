@@ -164,26 +164,39 @@ endif()
 # so native x86-64 builds only; the scripts skip (77) without qemu or a
 # kernel to fetch. RUN_SERIAL: a TCG guest takes a whole core, and two at
 # once starve each other.
+# keystone_vm_test(NAME TIMEOUT): the common properties. Under the
+# sanitizers the guests' programs run some three times slower: the guest's
+# own limit (KEYSTONE_TIME_FACTOR, scripts/vm/run-in-vm) and CTest's grow
+# with it, and LeakSanitizer's suppressions (tests/lsan.supp: Mesa's, on
+# the guest's virtio-gpu card) reach the guest's programs.
+function(keystone_vm_test name timeout)
+  set_tests_properties(${name} PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT ${timeout} RUN_SERIAL TRUE LABELS vm)
+  if(CMAKE_BUILD_TYPE STREQUAL "Asan")
+    math(EXPR timeout "${timeout} * 3")
+    set_tests_properties(${name} PROPERTIES TIMEOUT ${timeout}
+      ENVIRONMENT "KEYSTONE_TIME_FACTOR=3;LSAN_OPTIONS=suppressions=${CMAKE_CURRENT_SOURCE_DIR}/lsan.supp")
+  endif()
+endfunction()
 if(NOT CMAKE_CROSSCOMPILING AND CMAKE_SYSTEM_PROCESSOR MATCHES "^(x86_64|AMD64)$")
   if(KEYSTONE_V4L2)
     add_executable(vivid_frames ${CMAKE_CURRENT_SOURCE_DIR}/vm/vivid_frames.cpp)
     target_link_libraries(vivid_frames PRIVATE keystone_drivers)
     add_test(NAME vm.v4l2_vivid COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/vm/v4l2_vivid.sh ${CMAKE_BINARY_DIR}/bin)
-    set_tests_properties(vm.v4l2_vivid PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300 RUN_SERIAL TRUE LABELS vm)
+    keystone_vm_test(vm.v4l2_vivid 300)
   endif()
   # libcamera on vimc (scripts/vm/build-vimc builds the module Debian's
   # kernel lacks).
   if(KEYSTONE_LIBCAMERA)
     add_test(NAME vm.libcamera_vimc COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/vm/libcamera_vimc.sh ${CMAKE_BINARY_DIR}/bin)
-    set_tests_properties(vm.libcamera_vimc PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300 RUN_SERIAL TRUE LABELS vm)
+    keystone_vm_test(vm.libcamera_vimc 300)
   endif()
   add_test(NAME vm.kms_virtio_gpu COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/vm/kms_virtio_gpu.sh ${CMAKE_BINARY_DIR}/bin)
-  set_tests_properties(vm.kms_virtio_gpu PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 420 RUN_SERIAL TRUE LABELS vm)
+  keystone_vm_test(vm.kms_virtio_gpu 420)
   # The renderer's dma-buf import on virtio-gpu (kms_swrast), where the
   # DmaBuf* cases of test_gl that skip on a machine without /dev/dri run.
   if(TARGET test_gl)
     add_test(NAME vm.gl_dmabuf COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/vm/gl_dmabuf.sh ${CMAKE_BINARY_DIR}/bin)
-    set_tests_properties(vm.gl_dmabuf PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300 RUN_SERIAL TRUE LABELS vm)
+    keystone_vm_test(vm.gl_dmabuf 300)
   endif()
   # The board booted: systemd as PID 1 with the Debian packages of `make
   # deb` (KEYSTONE_DEB_DIR) installed; socket activation, the watchdog, the
@@ -194,6 +207,6 @@ if(NOT CMAKE_CROSSCOMPILING AND CMAKE_SYSTEM_PROCESSOR MATCHES "^(x86_64|AMD64)$
     add_executable(screen_check ${CMAKE_CURRENT_SOURCE_DIR}/vm/screen_check.cpp)
     target_link_libraries(screen_check PRIVATE keystone_gl nlohmann_json::nlohmann_json)
     add_test(NAME vm.boot_systemd COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/vm/boot_systemd.sh ${CMAKE_BINARY_DIR}/bin ${KEYSTONE_DEB_DIR})
-    set_tests_properties(vm.boot_systemd PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 900 RUN_SERIAL TRUE LABELS vm)
+    keystone_vm_test(vm.boot_systemd 900)
   endif()
 endif()
