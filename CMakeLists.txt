@@ -57,6 +57,35 @@ target_include_directories(keystone_options INTERFACE ${PROJECT_SOURCE_DIR})
 # its only source, NEWS and debian/changelog follow it (cli.version checks).
 target_compile_definitions(keystone_options INTERFACE KEYSTONE_VERSION="${PROJECT_VERSION}")
 
+# Precompiled headers. The standard library, OpenCV's core and imgproc and
+# Eigen (GoogleTest in the suites, nlohmann-json in the daemon) are most of
+# what each of the ~200 translation units parses; precompiled once per
+# target they take about a third off a clean build (README, "Building").
+# On by default for a native build without a compiler launcher, which is
+# what a fresh clone's `make test` and CI do. Off by default under ccache
+# (CMAKE_CXX_COMPILER_LAUNCHER): ccache caches a compile that uses a PCH only
+# with its sloppiness settings, and a cached build gains little from it.
+# Off by default for cross builds; -DKEYSTONE_PCH=ON turns it on anywhere.
+# Code must still include what it uses: the builds without it check that.
+set(keystone_pch_default ON)
+if(CMAKE_CXX_COMPILER_LAUNCHER OR CMAKE_CROSSCOMPILING)
+  set(keystone_pch_default OFF)
+endif()
+option(KEYSTONE_PCH "Precompiled headers for the larger targets" ${keystone_pch_default})
+
+# keystone_precompile(TARGET [EXTRA_HEADER...]): the common headers (and
+# any extra ones the target's sources all but always include).
+function(keystone_precompile target)
+  if(NOT KEYSTONE_PCH)
+    return()
+  endif()
+  target_precompile_headers(${target} PRIVATE
+    <algorithm> <array> <cmath> <cstdint> <cstdio> <cstring> <functional>
+    <memory> <optional> <stdexcept> <string> <utility> <vector>
+    <Eigen/Dense> <opencv2/core.hpp> <opencv2/imgproc.hpp>
+    ${ARGN})
+endfunction()
+
 if(KEYSTONE_BUILD_TESTS)
   enable_testing()
   find_package(GTest REQUIRED)

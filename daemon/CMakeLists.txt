@@ -6,6 +6,7 @@ pkg_check_modules(TOMLPLUSPLUS REQUIRED IMPORTED_TARGET tomlplusplus)
 file(GLOB KEYSTONE_DAEMON_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
 list(REMOVE_ITEM KEYSTONE_DAEMON_SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/main.cpp)
 add_library(keystone_daemon STATIC ${KEYSTONE_DAEMON_SOURCES})
+keystone_precompile(keystone_daemon <nlohmann/json.hpp>)
 target_link_libraries(keystone_daemon PUBLIC keystone_drivers keystone_vision keystone_sim nlohmann_json::nlohmann_json
   PkgConfig::SYSTEMD PkgConfig::TOMLPLUSPLUS PRIVATE keystone_options)
 add_executable(keystoned main.cpp)

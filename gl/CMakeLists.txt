@@ -8,6 +8,7 @@ add_library(keystone_gl STATIC
   renderer.cpp
   test_pattern.cpp)
 target_link_libraries(keystone_gl PUBLIC keystone_vision opencv_core opencv_imgproc opencv_imgcodecs opencv_videoio)
+keystone_precompile(keystone_gl)
 
 if(KEYSTONE_GL)
   pkg_check_modules(KEYSTONE_EGL REQUIRED IMPORTED_TARGET egl glesv2)

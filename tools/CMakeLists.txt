@@ -1,6 +1,7 @@
 # keystone-tool: offline utilities (CONVENTIONS.md, "Binaries").
 file(GLOB KEYSTONE_TOOL_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/keystone-tool/*.cpp)
 add_executable(keystone-tool ${KEYSTONE_TOOL_SOURCES})
+keystone_precompile(keystone-tool <nlohmann/json.hpp>)
 target_link_libraries(keystone-tool PRIVATE keystone_drivers keystone_sim keystone_vision)
 if(TARGET keystone_gl)
   target_link_libraries(keystone-tool PRIVATE keystone_gl)
