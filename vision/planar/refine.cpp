@@ -48,6 +48,7 @@ EdgeRefiner::EdgeRefiner(const ProCamPair& pair, RefineConfig config) : pair_(pa
     const size_t n4 = samples_.size();
     for (auto* v : {&observations_, &kept_}) v->reserve(n4);
     albedoChecks_.reserve(n4);
+    ridgeLeaks_.reserve(n4);
     observedSamples_.reserve(n4);
     points_.reserve(n4);
     for (auto* v : {&residual_, &absResidual_, &sorted_}) v->reserve(n4);
@@ -117,7 +118,7 @@ bool EdgeRefiner::observeRidge(double bandPx, int half, double searchPx, double*
         for (int k = ka; k <= kb; ++k) albedoOut += albedo_[static_cast<size_t>(k)];
         albedoOut /= (kb - ka + 1);
     }
-    *albedo = {albedoBand, albedoOut, hi - outside};
+    *albedo = {albedoBand, albedoOut, hi - outside, true};
     // Each flank at half the height above its own base.
     auto flank = [&](double base, int dir) {
         const double mid = 0.5 * (hi + base);
@@ -316,11 +317,29 @@ void EdgeRefiner::rejectAlbedoChanges() {
         leak = std::clamp(sorted_[n / 2], -config_.maxChromaLeak, config_.maxChromaLeak);
     }
     lastChromaLeak_ = leak;
+    // Where the camera leaks, the spread of the ridge points' leaks about
+    // the frame's (1.4826 x their median absolute deviation): how far a
+    // thin band's R+B may stray from the wall's through the chroma blocks
+    // alone.
+    double ridgeSpread = 0;
+    if (std::abs(leak) > config_.lumaEdgeLeak) {
+        ridgeLeaks_.clear();
+        for (size_t i = 0; i < n; ++i) {
+            const AlbedoCheck& a = albedoChecks_[i];
+            if (a.ridge && a.greenStep > 0) ridgeLeaks_.push_back(std::abs((a.band - a.outside) / a.greenStep - leak));
+        }
+        const size_t m = ridgeLeaks_.size();
+        if (m >= static_cast<size_t>(config_.pointsPerSide / 2)) {
+            std::nth_element(ridgeLeaks_.begin(), ridgeLeaks_.begin() + static_cast<std::ptrdiff_t>(m / 2), ridgeLeaks_.end());
+            ridgeSpread = std::min(1.4826 * ridgeLeaks_[m / 2], config_.maxChromaLeak);
+        }
+    }
     size_t kept = 0;
     for (size_t i = 0; i < n; ++i) {
         const AlbedoCheck& a = albedoChecks_[i];
         const double band = a.band - leak * a.greenStep;
-        if (std::abs(band - a.outside) > config_.maxAlbedoChange * std::max(band, a.outside)) {
+        const double spread = a.ridge ? config_.ridgeLeakSigmas * ridgeSpread * a.greenStep : 0.0;
+        if (std::abs(band - a.outside) > config_.maxAlbedoChange * std::max(band, a.outside) + spread) {
             found_[static_cast<size_t>(observedSamples_[i])] = 0;
             continue;
         }

@@ -59,6 +59,15 @@ struct RefineConfig {
     // first, up to `maxChromaLeak`.
     double maxAlbedoChange = 0.25;
     double maxChromaLeak = 0.3;
+    // A thin band (a ridge) is as narrow as the camera's chroma blocks:
+    // where the camera leaks (above `lumaEdgeLeak`), the leak under it
+    // varies from point to point with the band's phase against the block
+    // grid (MJPEG 4:2:0 at 320x240 with a 2 px band: 0.08 to 0.32 of the
+    // green step, median 0.17). A ridge point's albedo test then allows
+    // this many robust standard deviations of the frame's own ridge leaks
+    // on top of `maxAlbedoChange`; without subsampling the spread is not
+    // used and the test is the plain one.
+    double ridgeLeakSigmas = 2.0;
     // Above this leak (followed over frames) the wide band's edges are
     // located in the luma, which chroma subsampling leaves sharp.
     double lumaEdgeLeak = 0.03;
@@ -123,6 +132,7 @@ private:
     // between them, for the albedo test.
     struct AlbedoCheck {
         double band = 0, outside = 0, greenStep = 0;
+        bool ridge = false;  // from observeRidge (a thin band)
     };
     // Finds the edge along the predicted sides; returns the number found.
     void countGaps(RefineResult* result) const;
@@ -168,6 +178,7 @@ private:
     std::vector<Eigen::Vector2d> points_;
     std::vector<double> profile_;
     std::vector<double> albedo_;
+    std::vector<double> ridgeLeaks_;  // per ridge observation: its |leak - the frame's|, for the spread
     std::vector<double> luma_, nonGreen_;  // encoded Y' and 0.299 R' + 0.114 B' along the profile
     // The chroma leak followed over frames, and whether edges are located
     // in the luma (chroma subsampled).
