@@ -74,6 +74,10 @@ INSTANTIATE_TEST_SUITE_P(
         // chroma leaks the band's contrast into R+B under it, which the
         // albedo test takes out (vision/planar/refine.cpp).
         GateCase{"webcam", "hold", "webcam", 24},
+        // The same webcam at 320x240 with a 2 px frame: the band as narrow
+        // as the chroma blocks, its leak under the band spread from point to
+        // point (RefineConfig::ridgeLeakSigmas).
+        GateCase{"webcam_frame2px_320", "hold", "frame_px=2,size=320x240,webcam", 24},
         // Room light as bright as the projector's green and twice it, the
         // exposure set for the room (sim/effects.cpp).
         GateCase{"ambient", "hold", "ambient=1", 24},
