@@ -60,7 +60,8 @@ target_compile_definitions(keystone_options INTERFACE KEYSTONE_VERSION="${PROJEC
 # Precompiled headers. The standard library, OpenCV's core and imgproc and
 # Eigen (GoogleTest in the suites, nlohmann-json in the daemon) are most of
 # what each of the ~200 translation units parses; precompiled once per
-# target they take about a third off a clean build (README, "Building").
+# target they save about a sixth of the compile's CPU time (README, under
+# the build options).
 # On by default for a native build without a compiler launcher, which is
 # what a fresh clone's `make test` and CI do. Off by default under ccache
 # (CMAKE_CXX_COMPILER_LAUNCHER): ccache caches a compile that uses a PCH only
