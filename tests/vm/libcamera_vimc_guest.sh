@@ -11,7 +11,9 @@ daemon=
 trap '[ -n "$daemon" ] && kill -9 "$daemon" 2>/dev/null' EXIT
 fail() { echo "FAIL: $*"; exit 1; }
 step() { echo "guest [$(cut -d" " -f1 /proc/uptime) s]: $*"; }
-ctl() { "$bin/keystonectl" --socket /run/keystoned.sock "$@"; }
+# keystonectl's 10 s, longer for a slower build (KEYSTONE_TIME_FACTOR,
+# scripts/vm/run-in-vm); a --timeout given to ctl still wins.
+ctl() { "$bin/keystonectl" --socket /run/keystoned.sock --timeout $((10 * ${KEYSTONE_TIME_FACTOR:-1})) "$@"; }
 # libcamera logs warnings only; its IPA modules are found where Debian put them.
 export LIBCAMERA_LOG_LEVELS="*:WARN"
 

@@ -21,7 +21,9 @@ trap cleanup EXIT
 fail() { echo "FAIL: $*"; exit 1; }
 # Seconds since the guest booted, to see where a slow run spends its time.
 step() { echo "guest [$(cut -d" " -f1 /proc/uptime) s]: $*"; }
-ctl() { "$bin/keystonectl" --socket /run/keystoned.sock "$@"; }
+# keystonectl's 10 s, longer for a slower build (KEYSTONE_TIME_FACTOR,
+# scripts/vm/run-in-vm); a --timeout given to ctl still wins.
+ctl() { "$bin/keystonectl" --socket /run/keystoned.sock --timeout $((10 * ${KEYSTONE_TIME_FACTOR:-1})) "$@"; }
 
 # One capture node and one output node, joined by the HDMI loop: what is
 # written to the output comes back on the capture at the same timings and
