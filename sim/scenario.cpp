@@ -173,25 +173,18 @@ Motion motionFor(const std::string& name, uint64_t seed) {
                     s.roll = 2 * std::sin(2 * kPi * t / 8.3 + ph4);
                     return shake(s, t, 1.0);
                 }, 1.85, 5, 3};
-    if (name == "card")
-        return {name, static_cast<int>(std::lround(defaultCardSession().seconds() * 30)), [](double) {
-                    // On a table 3 m from the wall, facing it; the card moves.
+    // The calibration sessions: on a table 3 m from the wall, facing it;
+    // the card or board moves, for as long as its session lasts.
+    const auto onATable = [&](double seconds) -> Motion {
+        return {name, static_cast<int>(std::lround(seconds * 30)), [](double) {
                     RigState s;
                     s.C = Eigen::Vector3d(0, 0, -3.0);
                     return s;
                 }, 3.0, 0, 0};
-    if (name == "graycode")
-        return {name, static_cast<int>(std::lround(printedBoardSession().seconds() * 30)), [](double) {
-                    RigState s;
-                    s.C = Eigen::Vector3d(0, 0, -3.0);
-                    return s;
-                }, 3.0, 0, 0};
-    if (name == "board")
-        return {name, static_cast<int>(std::lround(defaultBoardSession().seconds() * 30)), [](double) {
-                    RigState s;
-                    s.C = Eigen::Vector3d(0, 0, -3.0);
-                    return s;
-                }, 3.0, 0, 0};
+    };
+    if (name == "card") return onATable(defaultCardSession().seconds());
+    if (name == "graycode") return onATable(printedBoardSession().seconds());
+    if (name == "board") return onATable(defaultBoardSession().seconds());
     if (name == "cylinder" || name == "heightfield")
         return {name, 180, [=](double t) {
                     RigState s;
